@@ -1,0 +1,1 @@
+"""Builders: stations (simulation / hardware), studies and the ``safegrip`` command line."""

@@ -1,0 +1,1 @@
+"""safegrip's algorithms: one LeafSystem per module over a pure-numpy core."""
