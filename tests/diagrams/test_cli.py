@@ -1,0 +1,59 @@
+"""The ``safegrip`` console command, run as a user would (a subprocess)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from safegrip.diagrams.effective_mass_study import ANALYSIS_ROWS
+
+
+def _safegrip(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    exe = shutil.which("safegrip")
+    cmd = [exe] if exe else [sys.executable, "-m", "safegrip.diagrams.cli"]
+    return subprocess.run([*cmd, *args], capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+def test_help_lists_the_subcommands() -> None:
+    result = _safegrip("--help")
+    assert result.returncode == 0
+    assert "analyze" in result.stdout
+    result = _safegrip("analyze", "effective-mass", "--help")
+    assert result.returncode == 0 and "--ur5-params" in result.stdout
+
+
+@pytest.mark.parametrize("parameters", ["current", "pre2019"])
+def test_effective_mass_json_parses_and_the_figure_is_written(tmp_path, parameters) -> None:
+    out = tmp_path / "em"
+    result = _safegrip(
+        "analyze", "effective-mass", "--json", "--ur5-params", parameters, "--out", str(out)
+    )
+    assert result.returncode == 0, result.stderr
+    data = json.loads(result.stdout)
+    assert list(data) == list(ANALYSIS_ROWS)
+    for row in data.values():
+        assert set(row) >= {"m_x", "m_y", "principal"} and len(row["principal"]) == 2
+    assert set(data["ur5"]["m_world"]) == {"x", "y", "z"}
+    assert data["eh"]["m_y"] == pytest.approx(0.00656, rel=0.01)
+    assert data["eh"]["finger_alone"]["m_x"] == pytest.approx(0.0505, rel=0.01)
+    png = out / "effective_mass.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    assert json.loads((out / "effective_mass.json").read_text()) == data
+    assert str(png) in result.stderr
+
+
+def test_table_output_and_default_folder(tmp_path) -> None:
+    result = _safegrip("analyze", "effective-mass", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert "eh_geared" in result.stdout and "m_x [kg]" in result.stdout
+    assert (tmp_path / "safegrip_out" / "effective_mass" / "effective_mass.png").exists()
+
+
+def test_bad_parameter_set_is_a_clear_usage_error() -> None:
+    result = _safegrip("analyze", "effective-mass", "--ur5-params", "hydro")
+    assert result.returncode == 2
+    assert "invalid choice: 'hydro'" in result.stderr
