@@ -17,7 +17,6 @@ import time
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
-
 from safegrip.models import load_arm_with_hand
 from safegrip.systems.effective_mass import (
     EffectiveMassAnalyzer,
@@ -105,8 +104,10 @@ def main() -> None:
         ("whole evaluation (plant query + eq. 1-2)", whole),
         ("EffectiveMassAnalyzer: FixValue + Eval", leaf_system),
     ]
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"python {platform.python_version()}, numpy {np.__version__}")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"python {platform.python_version()}, numpy {np.__version__}"
+    )
     print(f"median of {args.repeats} x {args.number} evaluations, 8-DOF UR5 + EH (eh)")
     print(f"{'what':<44}{'us / eval':>10}")
     for name, fn in rows:

@@ -1,6 +1,6 @@
 """The ``safegrip`` command line: one command, subcommands per task.
 
-    safegrip analyze effective-mass [--ur5-params current|pre2019] [--json] [--out DIR]
+safegrip analyze effective-mass [--ur5-params current|pre2019] [--json] [--out DIR]
 """
 
 from __future__ import annotations

@@ -13,7 +13,6 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
-
 from safegrip.models import HAND_VARIANTS, add_exploratory_hand, load_arm_with_hand
 from safegrip.models.exploratory_hand import CONTACT_FRAME
 from safegrip.systems.effective_mass import (
@@ -123,7 +122,7 @@ _FIG4 = (  # (row, label, colour) as in the paper's Fig. 4
 def plot_effective_mass(
     results: dict[str, EffectiveMassResult], path: Path, ur5_parameters: str
 ) -> Path:
-    """Fig. 4-style belted ellipses m_eff(u) u in the hand's (x, y) plane, with a gram-scale zoom."""
+    """Fig. 4-style belted ellipses m_eff(u) u in the hand's (x, y) plane, plus a zoom in grams."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -136,12 +135,22 @@ def plot_effective_mass(
         ax_g.plot(1e3 * pts[:, 0], 1e3 * pts[:, 1], color=colour, lw=2, label=label)
     big = max(np.max(results[n].principal) for n, _, _ in _FIG4)
     lim = 1.1 * big
-    ax_kg.set(xlim=(-lim, lim), ylim=(-lim, lim), xlabel="x (closing) [kg]",
-              ylabel="y (telescoping) [kg]", title="Effective end-point mass, m_eff(u) u")
+    ax_kg.set(
+        xlim=(-lim, lim),
+        ylim=(-lim, lim),
+        xlabel="x (closing) [kg]",
+        ylabel="y (telescoping) [kg]",
+        title="Effective end-point mass, m_eff(u) u",
+    )
     small = 1.3e3 * results["eh"].principal.max()
     small = max(small, 1.3e3 * results["eh_1dof"].m_x)
-    ax_g.set(xlim=(-small, small), ylim=(-small, small), xlabel="x (closing) [g]",
-             ylabel="y (telescoping) [g]", title="Zoom: the finger (grams)")
+    ax_g.set(
+        xlim=(-small, small),
+        ylim=(-small, small),
+        xlabel="x (closing) [g]",
+        ylabel="y (telescoping) [g]",
+        title="Zoom: the finger (grams)",
+    )
     for ax in (ax_kg, ax_g):
         ax.set_aspect("equal")
         ax.grid(True, alpha=0.3)

@@ -67,7 +67,5 @@ def load_arm_with_hand(
     arm = add_ur5(plant, ur5_parameters)
     hand = None
     if v is not None:
-        hand = add_exploratory_hand(
-            plant, v, plant.GetFrameByName("tool0", arm), X_TOOL0_HAND
-        )
+        hand = add_exploratory_hand(plant, v, plant.GetFrameByName("tool0", arm), X_TOOL0_HAND)
     return ArmWithHand(plant, arm, hand, v)

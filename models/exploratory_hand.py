@@ -1,7 +1,7 @@
-"""The Exploratory Hand and its named variants (paper 003, section II-A, eq. 3-5; Fig. 5 conditions).
+"""The Exploratory Hand and its named variants (paper 003, section II-A, eq. 3-5; Fig. 5 cases).
 
-The hand's bodies and geometry are in ``exploratory_hand/exploratory_hand.sdf``. What differs between
-the variants is applied here, before ``Finalize``:
+The hand's bodies and geometry are in ``exploratory_hand/exploratory_hand.sdf``. What differs
+between the variants is applied here, before ``Finalize``:
 
 * the capstan drive's reflected inertia, on the closing actuator: Drake adds ``rho^2 * I`` to the
   mass matrix, with ``rho = N / r`` [rad/m] (motor angle per metre of finger travel) and
@@ -146,7 +146,9 @@ def add_exploratory_hand(
     telescoping = plant.GetJointByName(TELESCOPING_JOINT, hand)
     if v.telescoping:
         plant.AddForceElement(
-            PrismaticSpring(telescoping, nominal_position=0.0, stiffness=v.telescoping_spring_stiffness)
+            PrismaticSpring(
+                telescoping, nominal_position=0.0, stiffness=v.telescoping_spring_stiffness
+            )
         )
     else:
         # The finger rigidly on the carriage, at the telescoping joint's rest position (0).
@@ -161,9 +163,7 @@ def add_exploratory_hand(
         weight = plant.AddRigidBody(
             "eh_added_mass",
             hand,
-            SpatialInertia(
-                v.added_finger_mass, np.zeros(3), UnitInertia.SolidSphere(r)
-            ),
+            SpatialInertia(v.added_finger_mass, np.zeros(3), UnitInertia.SolidSphere(r)),
         )
         plant.WeldFrames(carriage.body_frame(), weight.body_frame(), RigidTransform())
     return hand

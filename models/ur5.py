@@ -42,9 +42,7 @@ def ur5_urdf_path(parameters: str = "current") -> Path:
         return UR5_PARAMETER_SETS[parameters]
     except KeyError:
         valid = ", ".join(UR5_PARAMETER_SETS)
-        raise ValueError(
-            f"unknown UR5 parameter set {parameters!r}; valid: {valid}"
-        ) from None
+        raise ValueError(f"unknown UR5 parameter set {parameters!r}; valid: {valid}") from None
 
 
 def add_ur5(

@@ -8,7 +8,6 @@ import subprocess
 import sys
 
 import pytest
-
 from safegrip.diagrams.effective_mass_study import ANALYSIS_ROWS
 
 

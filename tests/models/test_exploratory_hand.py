@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from pydrake.multibody.plant import MultibodyPlant
-
 from safegrip.models import HAND_VARIANTS, add_exploratory_hand, load_arm_with_hand
 from safegrip.models.exploratory_hand import (
     CLOSING_ACTUATOR,

@@ -1,4 +1,4 @@
-"""EffectiveMassAnalyzer (eq. 1-2): numpy core, Drake cross-checks, the macro-mini bound, the system."""
+"""EffectiveMassAnalyzer (eq. 1-2): numpy core, Drake cross-checks, macro-mini bound, LeafSystem."""
 
 from __future__ import annotations
 
@@ -8,7 +8,6 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import DiagramBuilder
-
 from safegrip.models import TABLE_II_ARM_POSITIONS
 from safegrip.systems.effective_mass import (
     EffectiveMassAnalyzer,
@@ -89,8 +88,12 @@ def test_macro_mini_bound(arm_with_hand, parameters, q_arm, q_finger) -> None:
     context = plant.CreateDefaultContext()
     plant.SetPositions(context, np.concatenate([q_arm, q_finger]))
     J = plant.CalcJacobianSpatialVelocity(
-        context, JacobianWrtVariable.kV, system.flange_frame, np.zeros(3),
-        plant.world_frame(), plant.world_frame(),
+        context,
+        JacobianWrtVariable.kV,
+        system.flange_frame,
+        np.zeros(3),
+        plant.world_frame(),
+        plant.world_frame(),
     )[:, :6]
     assume(np.linalg.svd(J, compute_uv=False).min() > 0.05)  # away from arm singularities
     m_x, m_y = _combined_finger_masses(system, context)
@@ -149,7 +152,10 @@ def test_leaf_system_in_a_diagram_equals_the_core(arm_with_hand, input_kind) -> 
     plant = system.plant
     hand_frame = plant.GetFrameByName("eh_palm", system.hand)
     analyzer = EffectiveMassAnalyzer(
-        plant, system.contact_frame, {"x": X, "y": Y}, expressed_in=hand_frame,
+        plant,
+        system.contact_frame,
+        {"x": X, "y": Y},
+        expressed_in=hand_frame,
         input_kind=input_kind,
     )
     assert analyzer.direction_names == ("x", "y")
@@ -163,8 +169,9 @@ def test_leaf_system_in_a_diagram_equals_the_core(arm_with_hand, input_kind) -> 
 
     plant_context = plant.CreateDefaultContext()
     plant.SetPositions(plant_context, q)
-    lam_core = inverse_task_inertia_of_plant(plant, plant_context, system.contact_frame,
-                                             expressed_in=hand_frame)
+    lam_core = inverse_task_inertia_of_plant(
+        plant, plant_context, system.contact_frame, expressed_in=hand_frame
+    )
     assert lam == pytest.approx(lam_core, rel=1e-12)
     assert m == pytest.approx([effective_mass(lam_core, X), effective_mass(lam_core, Y)])
 
@@ -172,12 +179,13 @@ def test_leaf_system_in_a_diagram_equals_the_core(arm_with_hand, input_kind) -> 
     q[:6] = 0.3
     value = np.concatenate([q, np.zeros(plant.num_velocities())]) if input_kind == "state" else q
     analyzer.get_input_port().FixValue(context, value)
-    assert not np.allclose(analyzer.GetOutputPort("inverse_task_inertia").Eval(context), lam.ravel())
+    assert not np.allclose(
+        analyzer.GetOutputPort("inverse_task_inertia").Eval(context), lam.ravel()
+    )
 
 
 def test_leaf_system_wires_to_a_plant_state_port() -> None:
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
-
     from safegrip.models import load_arm_with_hand
 
     builder = DiagramBuilder()
@@ -189,8 +197,9 @@ def test_leaf_system_wires_to_a_plant_state_port() -> None:
     builder.ExportOutput(analyzer.GetOutputPort("effective_mass"), "m_eff")
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
-    plant.SetPositions(diagram.GetMutableSubsystemContext(plant, context),
-                       system.table_ii_positions())
+    plant.SetPositions(
+        diagram.GetMutableSubsystemContext(plant, context), system.table_ii_positions()
+    )
     # Along world y (= the hand's -x closing axis at Table II): the combined closing mass.
     assert diagram.GetOutputPort("m_eff").Eval(context)[0] == pytest.approx(0.048, rel=0.02)
 
