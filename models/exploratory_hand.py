@@ -1,7 +1,7 @@
 """The Exploratory Hand and its named variants (paper 003, section II-A, eq. 3-5; Fig. 5 cases).
 
-The hand's bodies and geometry are in ``exploratory_hand/exploratory_hand.sdf``. What differs
-between the variants is applied here, before ``Finalize``:
+The hand's bodies and geometry are in ``exploratory_hand_description/exploratory_hand.sdf``.
+What differs between the variants is applied here, before ``Finalize``:
 
 * the capstan drive's reflected inertia, on the closing actuator: Drake adds ``rho^2 * I`` to the
   mass matrix, with ``rho = N / r`` [rad/m] (motor angle per metre of finger travel) and
@@ -31,7 +31,7 @@ from pydrake.multibody.tree import (
     UnitInertia,
 )
 
-HAND_SDF = Path(__file__).resolve().parent / "exploratory_hand" / "exploratory_hand.sdf"
+HAND_SDF = Path(__file__).resolve().parent / "exploratory_hand_description" / "exploratory_hand.sdf"
 
 CLOSING_JOINT = "eh_finger_x"
 TELESCOPING_JOINT = "eh_finger_y"

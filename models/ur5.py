@@ -19,8 +19,8 @@ from pydrake.multibody.tree import ModelInstanceIndex
 MODELS_DIR = Path(__file__).resolve().parent
 
 UR5_PARAMETER_SETS: dict[str, Path] = {
-    "current": MODELS_DIR / "ur5" / "ur5.urdf",
-    "pre2019": MODELS_DIR / "ur5" / "ur5_pre2019.urdf",
+    "current": MODELS_DIR / "ur5_description" / "ur5.urdf",
+    "pre2019": MODELS_DIR / "ur5_description" / "ur5_pre2019.urdf",
 }
 
 UR5_JOINT_NAMES: tuple[str, ...] = (
