@@ -24,10 +24,12 @@ def _analyze_effective_mass(args: argparse.Namespace) -> int:
     results = analyze_effective_mass(args.ur5_params)
     payload = {name: r.to_json() for name, r in results.items()}
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "effective_mass.json").write_text(json.dumps(payload, indent=2) + "\n")
+    (out_dir / "effective_mass.json").write_text(
+        json.dumps(payload, indent=2, allow_nan=False) + "\n"
+    )
     figure = plot_effective_mass(results, out_dir / "effective_mass.png", args.ur5_params)
     if args.json:
-        print(json.dumps(payload))
+        print(json.dumps(payload, allow_nan=False))
     else:
         print(format_table(results, args.ur5_params))
     # Paths go to stderr so that --json output stays machine-readable.

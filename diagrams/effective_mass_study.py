@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
+
 from safegrip.models import HAND_VARIANTS, add_exploratory_hand, load_arm_with_hand
 from safegrip.models.exploratory_hand import CONTACT_FRAME
 from safegrip.systems.effective_mass import (
@@ -37,7 +38,7 @@ class EffectiveMassResult:
     m_y: float  # [kg] along H.y (telescoping)
     principal: np.ndarray  # (2,) [kg], smallest first, in the H (x, y) plane
     m_world: dict[str, float] | None = None  # along the UR5 base axes (``ur5`` only)
-    finger_alone: dict[str, float] | None = None  # the hand on a fixed base (hand rows only)
+    finger_alone: dict[str, float | None] | None = None  # the hand on a fixed base (hand rows only)
 
     def to_json(self) -> dict:
         out: dict = {"m_x": self.m_x, "m_y": self.m_y, "principal": self.principal.tolist()}
@@ -54,8 +55,9 @@ def _finger_alone(variant: str) -> dict[str, float]:
     plant.Finalize()
     ctx = plant.CreateDefaultContext()
     lam = inverse_task_inertia_of_plant(plant, ctx, plant.GetFrameByName(CONTACT_FRAME, hand))
-    # Without the telescoping joint the finger is rigid along y: infinite mass, 0 mobility.
-    m_y = effective_mass(lam, _Y) if lam[1, 1] > 1e-12 else float("inf")
+    # Without the telescoping joint the finger is rigid along y (zero mobility): reported as None
+    # (JSON null), the finger alone has no finite effective mass there.
+    m_y = effective_mass(lam, _Y) if lam[1, 1] > 1e-12 else None
     return {"m_x": effective_mass(lam, _X), "m_y": m_y}
 
 
@@ -85,7 +87,8 @@ def analyze_row(name: str, ur5_parameters: str = "current") -> EffectiveMassResu
 
 def analyze_effective_mass(ur5_parameters: str = "current") -> dict[str, EffectiveMassResult]:
     """All rows of ``ANALYSIS_ROWS`` (the hand variants of ``HAND_VARIANTS``)."""
-    assert set(ANALYSIS_ROWS) - {"ur5"} == set(HAND_VARIANTS)
+    if set(ANALYSIS_ROWS) - {"ur5"} != set(HAND_VARIANTS):
+        raise RuntimeError("ANALYSIS_ROWS and HAND_VARIANTS disagree: update both together")
     return {name: analyze_row(name, ur5_parameters) for name in ANALYSIS_ROWS}
 
 
@@ -100,7 +103,8 @@ def format_table(results: dict[str, EffectiveMassResult], ur5_parameters: str) -
     for r in results.values():
         alone = ""
         if r.finger_alone is not None:
-            alone = f"{r.finger_alone['m_x']:.4g} / {r.finger_alone['m_y']:.4g}"
+            m_y = r.finger_alone["m_y"]
+            alone = f"{r.finger_alone['m_x']:.4g} / " + ("rigid" if m_y is None else f"{m_y:.4g}")
         principal = f"{r.principal[0]:.4g} / {r.principal[1]:.4g}"
         lines.append(f"{r.name:<14}{r.m_x:>11.4g}{r.m_y:>11.4g}{principal:>25}{alone:>28}")
     ur5 = results.get("ur5")

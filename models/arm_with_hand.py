@@ -3,7 +3,7 @@
 Mounting: the hand frame H is the UR5 ``tool0`` frame turned +90 deg about tool0's x axis, so that
 
 * H.y (telescoping) = tool0.z, the approach axis; at the Table II pose that is the base's +x (the
-  reach), tilted 1.8 deg down because Table II's shoulder, elbow and wrist-1 angles sum to -1.8 deg;
+  reach), tilted 1.8 deg up because Table II's shoulder, elbow and wrist-1 angles sum to -1.8 deg;
 * H.x (closing) = tool0.x, which at Table II is the base's -y;
 * H.z = tool0.-y, which at Table II is the base's +z (up): the hand's (x, y) plane is horizontal.
 """

@@ -44,16 +44,16 @@ CLOSING_ACTUATOR = CLOSING_JOINT
 class CapstanDrive:
     """Motor + capstan transmission of the closing axis (paper section II-A and II-B).
 
-    The paper gives only the total, 13.5 g reflected at the finger for N = 1, r = 10 mm, i.e.
-    I_rotor + I_capstan = 1.35e-6 kg m^2. The split is ours: the maxon RE 25's rotor inertia is
-    about 10.5 g cm^2 in the maxon catalogue (windings differ by a few per cent; the capstan
-    drive issue pins one datasheet), which leaves 3.0 g cm^2 for the drum (an aluminium drum of
-    about 20 mm diameter). With a 26:1 gearbox the same rotor reflects ~7.1 kg at the finger
-    (the paper says "about 6 kg"); gearbox inertia is neglected.
+    The paper gives two numbers that fix the split between rotor and drum (r = 10 mm):
+    13.5 g reflected at N = 1, i.e. I_rotor + I_capstan = 1.35e-6 kg m^2, and "about 6 kg" of
+    motor reflected inertia at N = 26, i.e. I_rotor * 26^2 / r^2 = 6 kg -> I_rotor = 8.87e-7 kg m^2
+    (8.9 g cm^2, the order of a maxon RE 25's rotor; the capstan-drive issue checks it against
+    one datasheet winding), which leaves I_capstan = 4.63e-7 kg m^2 for the drum. Gearbox
+    inertia is neglected.
     """
 
-    rotor_inertia: float = 1.05e-6  # I_rotor [kg m^2], maxon RE 25
-    capstan_inertia: float = 0.30e-6  # I_capstan [kg m^2]
+    rotor_inertia: float = 8.87e-7  # I_rotor [kg m^2]: 6 kg * r^2 / 26^2 (paper, section III-A)
+    capstan_inertia: float = 4.63e-7  # I_capstan [kg m^2]: 1.35e-6 - I_rotor (paper, eq. 5)
     capstan_radius: float = 0.010  # r_capstan [m], paper
     gear_ratio: float = 1.0  # N, paper (direct drive)
 

@@ -47,7 +47,12 @@ def effective_mass(lambda_inv: np.ndarray, u: np.ndarray) -> float:
     if norm == 0.0:
         raise ValueError("effective_mass: direction u must be non-zero")
     u = u / norm
-    return float(1.0 / (u @ lambda_inv @ u))
+    mobility = float(u @ lambda_inv @ u)
+    if not mobility > 0.0:
+        raise ValueError(
+            f"effective_mass: u^T Lambda_v^-1 u = {mobility:g} <= 0 (the point cannot move along u)"
+        )
+    return 1.0 / mobility
 
 
 @dataclass(frozen=True)

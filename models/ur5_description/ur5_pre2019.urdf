@@ -12,7 +12,7 @@
   Geometry is primitive (cylinders) and visual only: safegrip simulates contact at the hand.
   Parameter set: pre2019. Identical to ur5.urdf except the three wrist inertias, which use the
   radius="0.6" (metres) bug of the UR5 URDFs dated before mid-2019 (hydro/indigo, example-robot-data):
-  r = 0.6 m with L = 0.12, 0.12, 0.0345 m and the inertial origin at the link frame. The Exploratory
+  r = 0.6 m with L = 0.12, 0.12, 0.0345 m (inertial origins as in ur5.urdf). The Exploratory
   Hand paper's Fig. 4 was most likely computed with this file. tests/models checks the two files
   differ in nothing else.
 -->
@@ -143,7 +143,7 @@
   <link name="wrist_3_link">
     <inertial>
       <!-- solid cylinder m=0.1879 kg, r=0.6 m, L=0.0345 m: ixx = iyy = m(3r^2+L^2)/12, izz = m r^2/2 -->
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.01525" rpy="0 0 0"/>
       <mass value="0.1879"/>
       <inertia ixx="0.01692963733" ixy="0" ixz="0" iyy="0.01692963733" iyz="0" izz="0.033822"/>
     </inertial>

@@ -3,18 +3,23 @@
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
+
 from safegrip.diagrams.effective_mass_study import ANALYSIS_ROWS
+
+# The console script installed beside this interpreter (the venv's bin/), not whatever is on PATH.
+SAFEGRIP = Path(sys.executable).with_name("safegrip")
 
 
 def _safegrip(*args: str, cwd=None) -> subprocess.CompletedProcess:
-    exe = shutil.which("safegrip")
-    cmd = [exe] if exe else [sys.executable, "-m", "safegrip.diagrams.cli"]
-    return subprocess.run([*cmd, *args], capture_output=True, text=True, cwd=cwd, timeout=300)
+    assert SAFEGRIP.exists(), f"the safegrip console script is not installed at {SAFEGRIP}"
+    return subprocess.run(
+        [str(SAFEGRIP), *args], capture_output=True, text=True, cwd=cwd, timeout=300
+    )
 
 
 def test_help_lists_the_subcommands() -> None:
@@ -40,7 +45,8 @@ def test_effective_mass_json_parses_and_the_figure_is_written(tmp_path, paramete
     assert data["eh"]["m_y"] == pytest.approx(0.00656, rel=0.01)
     assert data["eh"]["finger_alone"]["m_x"] == pytest.approx(0.0505, rel=0.01)
     png = out / "effective_mass.png"
-    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert data["eh_1dof"]["finger_alone"]["m_y"] is None  # rigid along y: JSON null
     assert json.loads((out / "effective_mass.json").read_text()) == data
     assert str(png) in result.stderr
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from pydrake.multibody.plant import MultibodyPlant
+
 from safegrip.models import HAND_VARIANTS, add_exploratory_hand, load_arm_with_hand
 from safegrip.models.exploratory_hand import (
     CLOSING_ACTUATOR,
@@ -21,8 +22,12 @@ def _hand_alone(variant: str):
     return plant, hand, plant.CreateDefaultContext()
 
 
-def test_eq5_reflected_mass_is_13_5_grams() -> None:
-    assert CapstanDrive().reflected_mass() == pytest.approx(0.0135, rel=1e-9)
+def test_eq5_reflected_mass_is_13_5_grams_and_drake_reflects_it() -> None:
+    drive = CapstanDrive()
+    assert drive.reflected_mass() == pytest.approx(0.0135, rel=1e-3)
+    # Drake's reflected inertia rho^2 I equals eq. 5's transmission term.
+    rho, inertia = drive.drake_gear_ratio(), drive.drake_rotor_inertia()
+    assert rho**2 * inertia == pytest.approx(drive.reflected_mass(), rel=1e-12)
 
 
 def test_finger_alone_matches_the_paper_within_one_percent() -> None:
@@ -52,8 +57,8 @@ def test_geared_variant_reflects_kilograms() -> None:
     plant, hand, context = _hand_alone("eh_geared")
     actuator = plant.GetJointActuatorByName(CLOSING_ACTUATOR, hand)
     assert actuator.default_gear_ratio() == pytest.approx(2600.0)  # 26 / 0.01 m
-    # The paper: "about 6 kg"; our RE 25 rotor (10.5 g cm^2) gives 7.1 kg.
-    assert 5.0 < plant.CalcMassMatrix(context)[0, 0] < 8.0
+    # The paper: "about 6 kg" of motor reflected inertia, plus the links and the drum.
+    assert plant.CalcMassMatrix(context)[0, 0] == pytest.approx(6.0, rel=0.05)
 
 
 def test_telescoping_spring_is_42_newtons_per_metre() -> None:

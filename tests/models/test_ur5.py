@@ -7,6 +7,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 from pydrake.multibody.plant import MultibodyPlant
+
 from safegrip.models import TABLE_II_ARM_POSITIONS, UR5_PARAMETER_SETS, add_ur5
 from safegrip.models.ur5 import UR5_JOINT_NAMES
 

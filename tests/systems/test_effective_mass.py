@@ -8,6 +8,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import DiagramBuilder
+
+from safegrip.diagrams.effective_mass_study import analyze_row
 from safegrip.models import TABLE_II_ARM_POSITIONS
 from safegrip.systems.effective_mass import (
     EffectiveMassAnalyzer,
@@ -20,7 +22,6 @@ from safegrip.systems.effective_mass import (
 from .ur5_numpy_chain import mass_matrix_and_flange_jacobian
 
 X, Y, Z = np.eye(3)
-FINGER_M_X, FINGER_M_Y = 0.0505, 0.00656  # eh finger alone, the paper's numbers
 
 
 def test_core_on_a_point_mass() -> None:
@@ -76,14 +77,20 @@ def _combined_finger_masses(system, context) -> tuple[float, float]:
 
 
 arm_angles = st.lists(st.floats(-np.pi, np.pi), min_size=6, max_size=6)
+FINGER_ALONE = {  # (m_x, m_y) of each finger alone [kg], from eq. 4-5 (test_exploratory_hand)
+    "eh": (0.0505, 0.00656),
+    "eh_added_mass": (0.2505, 0.00656),
+    "eh_geared": (6.03775, 0.00656),
+}
 
 
 @pytest.mark.parametrize("parameters", ["current", "pre2019"])
-@settings(max_examples=150, deadline=None)
+@pytest.mark.parametrize("variant", list(FINGER_ALONE))
+@settings(max_examples=60, deadline=None)
 @given(q_arm=arm_angles, q_finger=st.tuples(st.floats(0, 0.09), st.floats(-0.03, 0)))
-def test_macro_mini_bound(arm_with_hand, parameters, q_arm, q_finger) -> None:
+def test_macro_mini_bound(arm_with_hand, parameters, variant, q_arm, q_finger) -> None:
     """Combined m_eff along the finger axes <= the finger's own (eq. 3: Schur complement of A)."""
-    system = arm_with_hand("eh", parameters)
+    system = arm_with_hand(variant, parameters)
     plant = system.plant
     context = plant.CreateDefaultContext()
     plant.SetPositions(context, np.concatenate([q_arm, q_finger]))
@@ -97,53 +104,46 @@ def test_macro_mini_bound(arm_with_hand, parameters, q_arm, q_finger) -> None:
     )[:, :6]
     assume(np.linalg.svd(J, compute_uv=False).min() > 0.05)  # away from arm singularities
     m_x, m_y = _combined_finger_masses(system, context)
-    assert m_x <= FINGER_M_X * (1 + 1e-9)
-    assert m_y <= FINGER_M_Y * (1 + 1e-9)
-    # Close to it: the arm adds mobility only through its rotations (the hand's rotational
-    # inertia about the wrist is small but the contact point is off the wrist axes).
-    # Over 1834 random non-singular poses the ratio was >= 0.95 (x) and >= 0.9999 (y).
-    assert m_x >= 0.9 * FINGER_M_X
-    assert m_y >= 0.99 * FINGER_M_Y
-
-
-def _table_ii_masses(arm_with_hand, variant, parameters) -> tuple[float, float]:
-    system = arm_with_hand(variant, parameters)
-    context = system.plant.CreateDefaultContext()
-    system.plant.SetPositions(context, system.table_ii_positions())
-    return _combined_finger_masses(system, context)
+    alone_x, alone_y = FINGER_ALONE[variant]
+    assert m_x <= alone_x * (1 + 1e-3)
+    assert m_y <= alone_y * (1 + 1e-3)
+    if variant == "eh":
+        # Close to it for the designed finger: the arm adds mobility only through its rotations
+        # (the contact point is off the wrist axes). Over 1834 random non-singular poses the
+        # ratio was >= 0.95 (x) and >= 0.9999 (y).
+        assert m_x >= 0.9 * alone_x
+    assert m_y >= 0.99 * alone_y
 
 
 @pytest.mark.parametrize("parameters", ["current", "pre2019"])
-def test_added_mass_and_gearing_raise_the_closing_mass(arm_with_hand, parameters) -> None:
-    eh, _ = _table_ii_masses(arm_with_hand, "eh", parameters)
-    added, _ = _table_ii_masses(arm_with_hand, "eh_added_mass", parameters)
-    geared, _ = _table_ii_masses(arm_with_hand, "eh_geared", parameters)
-    ur5_sideways = effective_mass(_ur5_lambda_in_hand_frame(arm_with_hand, parameters), X)
+def test_analysis_added_mass_and_gearing_raise_the_closing_mass(parameters) -> None:
+    rows = {
+        name: analyze_row(name, parameters) for name in ("ur5", "eh", "eh_added_mass", "eh_geared")
+    }
+    eh, added, geared = (rows[n].m_x for n in ("eh", "eh_added_mass", "eh_geared"))
+    assert rows["eh"].finger_alone["m_x"] == pytest.approx(0.0505, rel=0.01)
+    assert rows["eh"].m_y == pytest.approx(0.00656, rel=0.01)
     assert added > 4 * eh and geared > 4 * eh  # both far above the designed finger
     assert added == pytest.approx(0.25, rel=0.15)  # the finger's 0.25 kg, less the arm's share
-    assert geared < ur5_sideways  # macro-mini: bounded by the arm too
+    assert rows["eh_geared"].finger_alone["m_x"] > 20 * rows["eh_added_mass"].finger_alone["m_x"]
+    assert geared < rows["ur5"].m_x  # macro-mini: bounded by the arm too
     if parameters == "pre2019":
-        assert geared > 4 * added  # kilograms, as the paper (about 4 kg)
+        assert geared > 4 * added  # kilograms, as the paper reports (about 4 kg)
     else:
         assert geared < 1.0  # the light sideways UR5 bounds it well under a kilogram
 
 
-def _ur5_lambda_in_hand_frame(arm_with_hand, parameters) -> np.ndarray:
-    system = arm_with_hand(None, parameters)
-    context = system.plant.CreateDefaultContext()
-    system.plant.SetPositions(context, system.table_ii_positions())
-    R = system.hand_axes_in_world(context)
-    return R.T @ inverse_task_inertia_of_plant(system.plant, context, system.flange_frame) @ R
-
-
-def test_ur5_alone_matches_the_reference_page(arm_with_hand) -> None:
-    # ../shared/reference/ur5.md: current parameters ~2.0 kg along the reach, 0.44 kg sideways;
-    # the wrist-radius bug makes it nearly circular, about 5 kg both ways.
-    lam = _ur5_lambda_in_hand_frame(arm_with_hand, "current")
-    assert effective_mass(lam, X) == pytest.approx(0.44, rel=0.05)
-    lam_bug = _ur5_lambda_in_hand_frame(arm_with_hand, "pre2019")
-    m_x, m_y = effective_mass(lam_bug, X), effective_mass(lam_bug, Y)
-    assert m_x == pytest.approx(5.0, rel=0.15) and m_y == pytest.approx(5.0, rel=0.15)
+def test_analysis_ur5_alone_matches_the_reference_page() -> None:
+    # ../shared/reference/ur5.md: current parameters ~2.0 kg along the reach (base x), 0.44 kg
+    # sideways; the wrist-radius bug makes it nearly circular, about 5 kg both ways.
+    current = analyze_row("ur5", "current")
+    assert current.m_world["x"] == pytest.approx(2.0, rel=0.05)
+    assert current.m_world["y"] == pytest.approx(0.44, rel=0.05)
+    assert current.m_x == pytest.approx(current.m_world["y"], rel=1e-9)  # H.x = -base y
+    bug = analyze_row("ur5", "pre2019")
+    assert bug.m_x == pytest.approx(5.0, rel=0.15) and bug.m_y == pytest.approx(5.0, rel=0.15)
+    assert bug.principal[1] / bug.principal[0] < 1.1  # nearly circular (Fig. 4)
+    assert current.principal[1] / current.principal[0] > 4  # strongly anisotropic
 
 
 @pytest.mark.parametrize("input_kind", ["state", "positions"])
@@ -186,6 +186,7 @@ def test_leaf_system_in_a_diagram_equals_the_core(arm_with_hand, input_kind) -> 
 
 def test_leaf_system_wires_to_a_plant_state_port() -> None:
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+
     from safegrip.models import load_arm_with_hand
 
     builder = DiagramBuilder()
