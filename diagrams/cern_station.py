@@ -1,0 +1,191 @@
+"""The simulated CERN gripper station: PG 70 + FSR fingers on a carriage, a connector, a coupler.
+
+Ports (the hardware station of the hardware issue exports the same names):
+
+  inputs   gripper.force_command   (1) [N]    closing force of the jaw pair (sum over the fingers)
+           arm.desired_state       (2) [m, m/s] carriage position / velocity along the coupler axis
+  outputs  gripper.opening         (1) [m]    jaw opening (SMP position convention)
+           gripper.opening_velocity(1) [m/s]
+           fsr.voltage             (2) [V]    the two FSR 402 boards (left, right), 100 Hz
+           interferometer.signal   (1)        1.1-1.2 plugged, 0 unplugged
+           arm.position            (1) [m]    carriage position
+           truth.normal_force      (2) [N]    pad normal forces          (tests and labels only)
+           truth.fsr_area_force    (2) [N]    force on the FSR discs
+           truth.slip_speed        (2) [m/s]  connector speed relative to each pad
+           truth.connector_position(1) [m]    ferrule tip on the coupler axis (seat = seat_depth)
+
+The carriage stands in for the arm (a prescribed-motion prismatic joint along world x, tracked by
+SAP's implicit PD). The gripper hangs above the coupler axis, fingers pointing down
+(G.z = -world z), so its pads squeeze the connector from +-y.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.geometry import RoleAssign, SceneGraph
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.plant import (
+    AddMultibodyPlant,
+    CoulombFriction,
+    MultibodyPlant,
+    MultibodyPlantConfig,
+)
+from pydrake.multibody.tree import PdControllerGains, PrismaticJoint, SpatialInertia, UnitInertia
+from pydrake.systems.framework import Context, Diagram, DiagramBuilder
+from pydrake.systems.primitives import AffineSystem, Saturation
+
+from safegrip.models.connectors import ConnectorInCoupler, add_connector_and_coupler
+from safegrip.models.pg70 import Pg70, Pg70Params, add_pg70
+from safegrip.systems.fsr_sensor import Fsr402Params, Fsr402Sensor
+from safegrip.systems.interferometer import Interferometer, InterferometerParams
+from safegrip.systems.pad_contact import PadContactSensor
+
+
+@dataclass
+class CernStationConfig:
+    """Scenario of the simulated station (loadable from YAML)."""
+
+    connector: str = "fc_connector"
+    time_step: float = 1.0e-3  # [s] SAP; the FSR/controller rates are multiples of it
+    gripper: Pg70Params = field(default_factory=Pg70Params)
+    fsr: Fsr402Params = field(default_factory=Fsr402Params)
+    interferometer: InterferometerParams = field(default_factory=InterferometerParams)
+    carriage_mass: float = 2.0  # [kg]
+    carriage_kp: float = 2.0e5  # [N/m] the arm's stiff position servo
+    carriage_kd: float = 4.0e3  # [N s/m]
+    seed: int = 0
+
+
+@dataclass
+class CernStation:
+    """The built station diagram and the handles that tasks and tests need."""
+
+    diagram: Diagram
+    plant: MultibodyPlant
+    scene_graph: SceneGraph
+    gripper: Pg70
+    connector: ConnectorInCoupler
+    carriage: PrismaticJoint
+    config: CernStationConfig
+
+    def plant_context(self, root: Context) -> Context:
+        return self.plant.GetMyMutableContextFromRoot(root)
+
+    def set_initial_state(
+        self, root: Context, carriage_x: float, connector_x: float, closure: float
+    ) -> None:
+        """Carriage at ``carriage_x`` (the grasp point along the axis), connector tip at
+        ``connector_x``, jaws at a per-jaw closure [m]."""
+        pc = self.plant_context(root)
+        self.carriage.set_translation(pc, carriage_x)
+        self.connector.joint.set_translation(pc, connector_x)
+        self.gripper.left_joint.set_translation(pc, closure)
+        self.gripper.right_joint.set_translation(pc, closure)
+
+    def closure_for_opening(self, opening: float) -> float:
+        return 0.5 * (self.gripper.params.max_opening - opening)
+
+    def set_friction(self, root: Context, pad_friction: float, sleeve_friction: float) -> None:
+        """Per-trial friction (SceneGraph context properties; the model stays as built)."""
+        sg_context = self.scene_graph.GetMyMutableContextFromRoot(root)
+        inspector = self.scene_graph.model_inspector()
+        source = self.plant.get_source_id()
+        ids = [(pad.geometry_id, pad_friction) for pad in self.gripper.pads]
+        ids += [(gid, sleeve_friction) for gid in self.connector.sleeve_ids]
+        for gid, mu in ids:
+            props = inspector.GetProximityProperties(gid)
+            props.UpdateProperty("material", "coulomb_friction", CoulombFriction(mu, mu))
+            self.scene_graph.AssignRole(sg_context, source, gid, props, RoleAssign.kReplace)
+
+
+def build_cern_station(
+    config: CernStationConfig | None = None, builder: DiagramBuilder | None = None
+) -> CernStation:
+    """Builds the station (or adds it to ``builder``; then ``diagram`` is None until built)."""
+    cfg = config or CernStationConfig()
+    own_builder = builder is None
+    b = builder or DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(
+        MultibodyPlantConfig(
+            time_step=cfg.time_step,
+            discrete_contact_approximation="sap",
+            contact_model="hydroelastic_with_fallback",
+        ),
+        b,
+    )
+    arm = plant.AddModelInstance("carriage")
+    carriage_body = plant.AddRigidBody(
+        "carriage",
+        arm,
+        SpatialInertia(cfg.carriage_mass, np.zeros(3), UnitInertia.SolidBox(0.1, 0.1, 0.1)),
+    )
+    carriage = plant.AddJoint(
+        PrismaticJoint("carriage_x", plant.world_frame(), carriage_body.body_frame(), [1, 0, 0])
+    )
+    drive = plant.AddJointActuator("carriage_x", carriage)
+    drive.set_controller_gains(PdControllerGains(p=cfg.carriage_kp, d=cfg.carriage_kd))
+
+    # Gripper frame G: fingers down, jaws along +-world y, G.x along the coupler axis.
+    gp = cfg.gripper
+    X_CG = RigidTransform(RotationMatrix.MakeXRotation(np.pi), [0, 0, gp.finger_reach])
+    gripper = add_pg70(plant, carriage_body.body_frame(), X_CG, gp)
+    connector = add_connector_and_coupler(plant, cfg.connector, gp.pad_resolution)
+    plant.Finalize()
+
+    # Sensors.
+    pads = b.AddSystem(
+        PadContactSensor(plant, scene_graph.model_inspector(), gripper.pads, gp.fsr_radius)
+    )
+    pads.set_name("pad_contact")
+    b.Connect(plant.get_contact_results_output_port(), pads.GetInputPort("contact_results"))
+    b.Connect(plant.get_body_poses_output_port(), pads.GetInputPort("body_poses"))
+    b.Connect(
+        plant.get_body_spatial_velocities_output_port(),
+        pads.GetInputPort("body_spatial_velocities"),
+    )
+    fsr = b.AddSystem(Fsr402Sensor(cfg.fsr, num_sensors=2, seed=cfg.seed))
+    fsr.set_name("fsr_boards")
+    b.Connect(pads.GetOutputPort("fsr_area_force"), fsr.get_input_port())
+
+    # Connector position from its instance state [q, v]; the interferometer reads it.
+    tip = _affine(b, "connector_position", [[1.0, 0.0]], [0.0])
+    b.Connect(plant.get_state_output_port(connector.instance), tip.get_input_port())
+    interferometer = b.AddSystem(
+        Interferometer(connector.spec.seat_depth, cfg.interferometer, seed=cfg.seed)
+    )
+    b.Connect(tip.get_output_port(), interferometer.get_input_port())
+
+    # Gripper state [qL, qR, vL, vR] -> opening = max - qL - qR, and its rate.
+    opening = _affine(b, "jaw_opening", [[-1.0, -1.0, 0.0, 0.0]], [gp.max_opening])
+    opening_rate = _affine(b, "jaw_opening_velocity", [[0.0, 0.0, -1.0, -1.0]], [0.0])
+    for s in (opening, opening_rate):
+        b.Connect(plant.get_state_output_port(gripper.instance), s.get_input_port())
+    saturation = b.AddSystem(Saturation([-gp.max_force], [gp.max_force]))
+    b.Connect(saturation.get_output_port(), plant.get_actuation_input_port(gripper.instance))
+    carriage_x = _affine(b, "carriage_position", [[1.0, 0.0]], [0.0])
+    b.Connect(plant.get_state_output_port(arm), carriage_x.get_input_port())
+
+    b.ExportInput(saturation.get_input_port(), "gripper.force_command")
+    b.ExportInput(plant.get_desired_state_input_port(arm), "arm.desired_state")
+    b.ExportOutput(opening.get_output_port(), "gripper.opening")
+    b.ExportOutput(opening_rate.get_output_port(), "gripper.opening_velocity")
+    b.ExportOutput(fsr.get_output_port(), "fsr.voltage")
+    b.ExportOutput(interferometer.get_output_port(), "interferometer.signal")
+    b.ExportOutput(carriage_x.get_output_port(), "arm.position")
+    b.ExportOutput(pads.GetOutputPort("normal_force"), "truth.normal_force")
+    b.ExportOutput(pads.GetOutputPort("fsr_area_force"), "truth.fsr_area_force")
+    b.ExportOutput(pads.GetOutputPort("slip_speed"), "truth.slip_speed")
+    b.ExportOutput(tip.get_output_port(), "truth.connector_position")
+    diagram = b.Build() if own_builder else None
+    return CernStation(diagram, plant, scene_graph, gripper, connector, carriage, cfg)
+
+
+def _affine(builder: DiagramBuilder, name: str, D, y0) -> AffineSystem:
+    """A stateless y = D u + y0 (selects and offsets entries of a state vector)."""
+    D, y0 = np.asarray(D, dtype=float), np.asarray(y0, dtype=float)
+    p, m = D.shape
+    system = builder.AddSystem(
+        AffineSystem(np.zeros((0, 0)), np.zeros((0, m)), np.zeros(0), np.zeros((p, 0)), D, y0)
+    )
+    system.set_name(name)
+    return system

@@ -1,0 +1,182 @@
+"""What an FSR under a silicone pad feels, from Drake's hydroelastic contact (CERN paper 000, 2.7).
+
+The FSR 402 responds to the normal stress over its 12.7 mm active disc, not to the pad's total
+force. This module integrates the hydroelastic pressure field of each pad's contact surface over
+the disc: every triangle of the (polygonal) contact surface is split into 9 sub-triangles whose
+centroids are tested against the disc in the pad frame, with the pressure interpolated linearly from the
+vertices. Sliding a stepped connector profile along the pad moves pressure in and out of the disc,
+which is the physical slip signal the paper's detector differentiates.
+
+A Drake finding this relies on: with SAP and a light connector, the solver's contact force is not
+the integral of the geometric pressure field (which is computed from the penetration of the current
+poses; the near-rigid regularisation and the implicit step make the two differ). So the disc's
+share of the field, ``disc / total``, is taken from the geometry and multiplied by the solver's
+normal force on the pad: ``fsr_force = F_n * (int_disc p dA / int_surface p dA)``.
+
+Truth outputs for labels and tests (controllers never read them): each pad's normal force and the
+slip speed, the tangential speed of the other body relative to the pad at the contact centroid.
+"""
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import SceneGraphInspector
+from pydrake.math import RigidTransform
+from pydrake.multibody.math import SpatialVelocity
+from pydrake.multibody.plant import ContactResults, MultibodyPlant
+from pydrake.systems.framework import Context, LeafSystem, ValueProducer
+
+
+def _subtriangle_centroids(n: int = 3) -> np.ndarray:
+    """Barycentric centroids of the n^2 equal sub-triangles of a triangle, (n^2, 3)."""
+    uv = []
+    for i in range(n):
+        for j in range(n - i):
+            uv.append((i + 1 / 3, j + 1 / 3))  # upright sub-triangle
+            if i + j <= n - 2:
+                uv.append((i + 2 / 3, j + 2 / 3))  # inverted one
+    uv = np.array(uv) / n
+    return np.column_stack([uv, 1.0 - uv.sum(axis=1)])
+
+
+_BARY = _subtriangle_centroids(3)
+
+
+def pressure_in_disc(
+    vertices_P: np.ndarray,
+    pressures: np.ndarray,
+    triangles: np.ndarray,
+    centre_P: np.ndarray,
+    radius: float,
+) -> tuple[float, float]:
+    """(int over the disc of p dA, int over the surface of p dA) [N] for a triangulated surface.
+
+    ``vertices_P`` (nv, 3) in the pad frame P, whose y axis is the pad normal (the disc lies in
+    P's x-z plane around ``centre_P``), ``pressures`` (nv,) [Pa], ``triangles`` (nt, 3) indices.
+    """
+    if len(triangles) == 0:
+        return 0.0, 0.0
+    a, b, c = (vertices_P[triangles[:, i]] for i in range(3))
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)  # (nt,)
+    pts = np.einsum("sk,tkd->tsd", _BARY, np.stack([a, b, c], axis=1))  # (nt, 9, 3)
+    p = _BARY @ pressures[triangles].T  # (9, nt)
+    w = p.T * (area[:, None] / len(_BARY))  # p dA per sample, (nt, 9)
+    dx = pts[..., 0] - centre_P[0]
+    dz = pts[..., 2] - centre_P[2]
+    inside = dx * dx + dz * dz <= radius * radius
+    return float(np.sum(w * inside)), float(np.sum(w))
+
+
+def polygon_fan(face_data: np.ndarray) -> np.ndarray:
+    """Triangles (nt, 3) of a PolygonSurfaceMesh's face_data [n, v0..v(n-1), n, ...] (fans)."""
+    tris = []
+    k, data = 0, np.asarray(face_data)
+    while k < len(data):
+        n = int(data[k])
+        idx = data[k + 1 : k + 1 + n]
+        tris.extend((idx[0], idx[t], idx[t + 1]) for t in range(1, n - 1))
+        k += n + 1
+    return np.array(tris, dtype=int).reshape(-1, 3)
+
+
+class PadContactSensor(LeafSystem):
+    """Per pad: force on the FSR's active disc, and the truth normal force and slip speed.
+
+    Input ports: ``contact_results`` (ContactResults), ``body_poses`` (list of RigidTransform),
+    ``body_spatial_velocities`` (list of SpatialVelocity), from the plant.
+    Output ports (one entry per pad, in the order given):
+      ``fsr_area_force`` [N]  normal force on the FSR disc (feeds the FSR 402 model)
+      ``normal_force``   [N]  total normal force on the pad (truth)
+      ``slip_speed``     [m/s] tangential speed of the contacting body relative to the pad (truth)
+    """
+
+    def __init__(
+        self,
+        plant: MultibodyPlant,
+        inspector: SceneGraphInspector,
+        pads: list,  # of models.pg70.FsrPad
+        fsr_radius: float,
+    ) -> None:
+        super().__init__()
+        self._plant = plant
+        self._pads = list(pads)
+        self._radius = float(fsr_radius)
+        self._pad_of_geometry = {pad.geometry_id: i for i, pad in enumerate(self._pads)}
+        self._body_of_geometry = {}
+        for gid in inspector.GetAllGeometryIds():
+            body = plant.GetBodyFromFrameId(inspector.GetFrameId(gid))
+            if body is not None:
+                self._body_of_geometry[gid] = body.index()
+        n = len(self._pads)
+        self._contacts = self.DeclareAbstractInputPort(
+            "contact_results", AbstractValue.Make(ContactResults())
+        )
+        self._poses = self.DeclareAbstractInputPort(
+            "body_poses", AbstractValue.Make([RigidTransform()])
+        )
+        self._velocities = self.DeclareAbstractInputPort(
+            "body_spatial_velocities", AbstractValue.Make([SpatialVelocity()])
+        )
+        cache = self.DeclareCacheEntry(
+            description="pad measurements",
+            value_producer=ValueProducer(
+                allocate=AbstractValue.Make(np.zeros((3, n))).Clone, calc=self._measure
+            ),
+            prerequisites_of_calc={self.all_input_ports_ticket()},
+        )
+        self._cache = cache
+        for row, name in enumerate(("fsr_area_force", "normal_force", "slip_speed")):
+            self.DeclareVectorOutputPort(
+                name,
+                n,
+                lambda context, out, row=row: out.SetFromVector(self._cache.Eval(context)[row]),
+                prerequisites_of_calc={cache.ticket()},
+            )
+
+    def _measure(self, context: Context, value: AbstractValue) -> None:
+        results = self._contacts.Eval(context)
+        poses = self._poses.Eval(context)
+        velocities = self._velocities.Eval(context)
+        out = np.zeros((3, len(self._pads)))
+        for i in range(results.num_hydroelastic_contacts()):
+            info = results.hydroelastic_contact_info(i)
+            surface = info.contact_surface()
+            ids = (surface.id_M(), surface.id_N())
+            k = next((self._pad_of_geometry[g] for g in ids if g in self._pad_of_geometry), None)
+            if k is None:
+                continue
+            pad = self._pads[k]
+            other = ids[1] if ids[0] == pad.geometry_id else ids[0]
+            X_WP = poses[int(pad.body_index)]
+            n_W = X_WP.rotation().col(1)  # pad normal, out of the pad face into the finger
+            # F_Ac_W is the force on body A = the body of id_M; the pad is pushed along +J.y.
+            sign = 1.0 if surface.id_M() == pad.geometry_id else -1.0
+            normal = max(0.0, sign * float(info.F_Ac_W().translational() @ n_W))
+            mesh = surface.poly_mesh_W()
+            field = surface.poly_e_MN()
+            nv = mesh.num_vertices()
+            V_W = np.array([mesh.vertex(v) for v in range(nv)])
+            p = np.array([field.EvaluateAtVertex(v) for v in range(nv)])
+            X_PW = X_WP.inverse()
+            V_P = V_W @ X_PW.rotation().matrix().T + X_PW.translation()
+            in_disc, total = pressure_in_disc(
+                V_P, p, polygon_fan(mesh.face_data()), pad.fsr_centre, self._radius
+            )
+            out[0, k] += normal * (in_disc / total if total > 0 else 0.0)
+            out[1, k] += normal
+            # Slip speed at the surface centroid.
+            c_W = surface.centroid()
+            body_other = self._body_of_geometry.get(other)
+            v_pad = _point_velocity(velocities[int(pad.body_index)], X_WP, c_W)
+            v_other = (
+                _point_velocity(velocities[int(body_other)], poses[int(body_other)], c_W)
+                if body_other is not None
+                else np.zeros(3)
+            )
+            v_rel = v_other - v_pad
+            v_t = v_rel - (v_rel @ n_W) * n_W
+            out[2, k] = max(out[2, k], float(np.linalg.norm(v_t)))
+        value.set_value(out)
+
+
+def _point_velocity(V_WB: SpatialVelocity, X_WB: RigidTransform, p_W: np.ndarray) -> np.ndarray:
+    return V_WB.translational() + np.cross(V_WB.rotational(), p_W - X_WB.translation())
