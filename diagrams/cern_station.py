@@ -47,6 +47,14 @@ class CernStationConfig:
 
     connector: str = "fc_connector"
     time_step: float = 1.0e-3  # [s] SAP; the FSR/controller rates are multiples of it
+    # "lagged" rather than "sap": SAP's convex (Anitescu) friction lifts sliding contacts apart
+    # (v_n = mu |v_t|); where a joint forbids that (the connector on its axis, squeezed by the
+    # sleeve and the pads) the normal forces grew 5-15x while sliding. "lagged" (still the SAP
+    # solver, so the jaws' coupler constraint works) fixes the normal force for friction.
+    contact_approximation: str = "lagged"
+    # SAP's near-rigid regularisation (default 1) softens contacts on light bodies: with the 3-8 g
+    # connectors the pads then could not hold it without creeping. 0 turns it off.
+    sap_near_rigid_threshold: float = 0.0
     gripper: Pg70Params = field(default_factory=Pg70Params)
     fsr: Fsr402Params = field(default_factory=Fsr402Params)
     interferometer: InterferometerParams = field(default_factory=InterferometerParams)
@@ -66,6 +74,8 @@ class CernStation:
     gripper: Pg70
     connector: ConnectorInCoupler
     carriage: PrismaticJoint
+    fsr_boards: Fsr402Sensor
+    ports: dict  # "<device>.<field>" -> the subsystem's InputPort / OutputPort
     config: CernStationConfig
 
     def plant_context(self, root: Context) -> Context:
@@ -85,31 +95,49 @@ class CernStation:
     def closure_for_opening(self, opening: float) -> float:
         return 0.5 * (self.gripper.params.max_opening - opening)
 
-    def set_friction(self, root: Context, pad_friction: float, sleeve_friction: float) -> None:
-        """Per-trial friction (SceneGraph context properties; the model stays as built)."""
+    def set_noise_stream(self, root: Context, stream: int) -> None:
+        """Starts the FSR boards' noise at sample 10^7 * stream: one noise sequence per trial."""
+        context = self.fsr_boards.GetMyMutableContextFromRoot(root)
+        aux = context.get_mutable_discrete_state(1)
+        aux.SetAtIndex(0, 1.0e7 * stream)
+
+    def set_contact(
+        self,
+        root: Context,
+        pad_friction: float,
+        sleeve_friction: float,
+        sleeve_stiffness_scale: float = 1.0,
+    ) -> None:
+        """Per-trial contact properties, written to the SceneGraph context (the model stays as
+        built): pad and sleeve friction, and the sleeve's preload (stiffness x interference)."""
         sg_context = self.scene_graph.GetMyMutableContextFromRoot(root)
         inspector = self.scene_graph.model_inspector()
         source = self.plant.get_source_id()
-        ids = [(pad.geometry_id, pad_friction) for pad in self.gripper.pads]
-        ids += [(gid, sleeve_friction) for gid in self.connector.sleeve_ids]
-        for gid, mu in ids:
+        stiffness = self.connector.spec.sleeve_stiffness * sleeve_stiffness_scale
+        ids = [(pad.geometry_id, pad_friction, None) for pad in self.gripper.pads]
+        ids += [(gid, sleeve_friction, stiffness) for gid in self.connector.sleeve_ids]
+        for gid, mu, k in ids:
             props = inspector.GetProximityProperties(gid)
             props.UpdateProperty("material", "coulomb_friction", CoulombFriction(mu, mu))
+            if k is not None:
+                props.UpdateProperty("material", "point_contact_stiffness", k)
             self.scene_graph.AssignRole(sg_context, source, gid, props, RoleAssign.kReplace)
 
 
 def build_cern_station(
     config: CernStationConfig | None = None, builder: DiagramBuilder | None = None
 ) -> CernStation:
-    """Builds the station (or adds it to ``builder``; then ``diagram`` is None until built)."""
+    """Builds the station diagram with the ports exported under their names; or, given a
+    ``builder``, adds it there (``diagram`` is None) and the caller wires ``station.ports``."""
     cfg = config or CernStationConfig()
     own_builder = builder is None
     b = builder or DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(
         MultibodyPlantConfig(
             time_step=cfg.time_step,
-            discrete_contact_approximation="sap",
+            discrete_contact_approximation=cfg.contact_approximation,
             contact_model="hydroelastic_with_fallback",
+            sap_near_rigid_threshold=cfg.sap_near_rigid_threshold,
         ),
         b,
     )
@@ -148,7 +176,7 @@ def build_cern_station(
     b.Connect(pads.GetOutputPort("fsr_area_force"), fsr.get_input_port())
 
     # Connector position from its instance state [q, v]; the interferometer reads it.
-    tip = _affine(b, "connector_position", [[1.0, 0.0]], [0.0])
+    tip = add_affine(b, "connector_position", [[1.0, 0.0]], [0.0])
     b.Connect(plant.get_state_output_port(connector.instance), tip.get_input_port())
     interferometer = b.AddSystem(
         Interferometer(connector.spec.seat_depth, cfg.interferometer, seed=cfg.seed)
@@ -156,31 +184,43 @@ def build_cern_station(
     b.Connect(tip.get_output_port(), interferometer.get_input_port())
 
     # Gripper state [qL, qR, vL, vR] -> opening = max - qL - qR, and its rate.
-    opening = _affine(b, "jaw_opening", [[-1.0, -1.0, 0.0, 0.0]], [gp.max_opening])
-    opening_rate = _affine(b, "jaw_opening_velocity", [[0.0, 0.0, -1.0, -1.0]], [0.0])
+    opening = add_affine(b, "jaw_opening", [[-1.0, -1.0, 0.0, 0.0]], [gp.max_opening])
+    opening_rate = add_affine(b, "jaw_opening_velocity", [[0.0, 0.0, -1.0, -1.0]], [0.0])
     for s in (opening, opening_rate):
         b.Connect(plant.get_state_output_port(gripper.instance), s.get_input_port())
     saturation = b.AddSystem(Saturation([-gp.max_force], [gp.max_force]))
     b.Connect(saturation.get_output_port(), plant.get_actuation_input_port(gripper.instance))
-    carriage_x = _affine(b, "carriage_position", [[1.0, 0.0]], [0.0])
+    carriage_x = add_affine(b, "carriage_position", [[1.0, 0.0]], [0.0])
     b.Connect(plant.get_state_output_port(arm), carriage_x.get_input_port())
 
-    b.ExportInput(saturation.get_input_port(), "gripper.force_command")
-    b.ExportInput(plant.get_desired_state_input_port(arm), "arm.desired_state")
-    b.ExportOutput(opening.get_output_port(), "gripper.opening")
-    b.ExportOutput(opening_rate.get_output_port(), "gripper.opening_velocity")
-    b.ExportOutput(fsr.get_output_port(), "fsr.voltage")
-    b.ExportOutput(interferometer.get_output_port(), "interferometer.signal")
-    b.ExportOutput(carriage_x.get_output_port(), "arm.position")
-    b.ExportOutput(pads.GetOutputPort("normal_force"), "truth.normal_force")
-    b.ExportOutput(pads.GetOutputPort("fsr_area_force"), "truth.fsr_area_force")
-    b.ExportOutput(pads.GetOutputPort("slip_speed"), "truth.slip_speed")
-    b.ExportOutput(tip.get_output_port(), "truth.connector_position")
-    diagram = b.Build() if own_builder else None
-    return CernStation(diagram, plant, scene_graph, gripper, connector, carriage, cfg)
+    inputs = {
+        "gripper.force_command": saturation.get_input_port(),
+        "arm.desired_state": plant.get_desired_state_input_port(arm),
+    }
+    outputs = {
+        "gripper.opening": opening.get_output_port(),
+        "gripper.opening_velocity": opening_rate.get_output_port(),
+        "fsr.voltage": fsr.get_output_port(),
+        "interferometer.signal": interferometer.get_output_port(),
+        "arm.position": carriage_x.get_output_port(),
+        "truth.normal_force": pads.GetOutputPort("normal_force"),
+        "truth.fsr_area_force": pads.GetOutputPort("fsr_area_force"),
+        "truth.slip_speed": pads.GetOutputPort("slip_speed"),
+        "truth.connector_position": tip.get_output_port(),
+    }
+    diagram = None
+    if own_builder:
+        for name, port in inputs.items():
+            b.ExportInput(port, name)
+        for name, port in outputs.items():
+            b.ExportOutput(port, name)
+        diagram = b.Build()
+    return CernStation(
+        diagram, plant, scene_graph, gripper, connector, carriage, fsr, {**inputs, **outputs}, cfg
+    )
 
 
-def _affine(builder: DiagramBuilder, name: str, D, y0) -> AffineSystem:
+def add_affine(builder: DiagramBuilder, name: str, D, y0) -> AffineSystem:
     """A stateless y = D u + y0 (selects and offsets entries of a state vector)."""
     D, y0 = np.asarray(D, dtype=float), np.asarray(y0, dtype=float)
     p, m = D.shape

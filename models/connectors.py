@@ -25,9 +25,11 @@ from pydrake.geometry import (
     AddContactMaterial,
     AddRigidHydroelasticProperties,
     Box,
+    Capsule,
     Cylinder,
     GeometryId,
     ProximityProperties,
+    Sphere,
 )
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
@@ -58,6 +60,12 @@ class ConnectorSpec:
     retention_force: float  # [N] sleeve friction while engaged (2 mu k delta)
     sleeve_friction: float = 0.5  # ferrule on the ceramic sleeve
     sleeve_stiffness: float = 2.0e4  # [N/m] point-contact stiffness of each sleeve half
+
+    @property
+    def sleeve_contact_x(self) -> float:
+        """Where the sleeve presses on the ferrule, along the axis [m]: 3 mm inside the coupler,
+        so the ferrule is held over its last seat_depth - 3 mm of travel."""
+        return 0.003
 
     def segment(self, name: str) -> Segment:
         for s in self.segments:
@@ -154,6 +162,7 @@ class ConnectorInCoupler:
 
 
 _X_ALONG_AXIS = RotationMatrix.MakeYRotation(np.pi / 2)  # cylinder z -> world x
+SLEEVE_SPHERE_RADIUS = 0.002  # [m] each sleeve half: a sphere pressing on the ferrule
 
 
 def add_connector_and_coupler(
@@ -186,14 +195,21 @@ def add_connector_and_coupler(
     for s in c.segments:
         centre = [0.5 * (s.x_back + s.x_front), 0, 0]
         span = s.x_front - s.x_back
-        if len(s.size) == 1:
+        if s is c.segments[0]:
+            # The ferrule's end is rounded (a capsule): a flat end face would catch on the
+            # sleeve's front edge (the point-contact normal stays axial) and block insertion.
+            r = s.size[0]
+            shape, X = Capsule(r, span - 2 * r), RigidTransform(_X_ALONG_AXIS, centre)
+        elif len(s.size) == 1:
             shape, X = Cylinder(s.size[0], span), RigidTransform(_X_ALONG_AXIS, centre)
         else:
             shape, X = Box(span, *s.size), RigidTransform(centre)
         ids[s.name] = plant.RegisterCollisionGeometry(body, X, shape, s.name, props)
         plant.RegisterVisualGeometry(body, X, shape, s.name, [0.1, 0.5, 0.9, 1])
 
-    # The coupler's split sleeve: two point-contact halves above and below the ferrule.
+    # The coupler's split sleeve: two point-contact halves above and below the ferrule, capsules
+    # along the axis (capsule-capsule contact is exact, and the rounded ends give a lead-in:
+    # box halves caught the ferrule's end on their front face).
     sleeve_props = ProximityProperties()
     AddContactMaterial(
         point_stiffness=c.sleeve_stiffness,
@@ -201,12 +217,12 @@ def add_connector_and_coupler(
         friction=CoulombFriction(c.sleeve_friction, c.sleeve_friction),
         properties=sleeve_props,
     )
-    half = 0.002  # half thickness of each sleeve half [m]
+    half = SLEEVE_SPHERE_RADIUS
     offset = c.ferrule_radius - c.sleeve_interference() + half
     sleeve_ids = []
     for sign in (1.0, -1.0):
-        X = RigidTransform([c.seat_depth / 2 + 0.0015, 0, sign * offset])  # x from 0.5 mm
-        shape = Box(c.seat_depth + 0.002, 0.004, 2 * half)
+        X = RigidTransform([c.sleeve_contact_x, 0, sign * offset])
+        shape = Sphere(half)
         name = f"{c.name}_sleeve_{'top' if sign > 0 else 'bottom'}"
         sleeve_ids.append(
             plant.RegisterCollisionGeometry(plant.world_body(), X, shape, name, sleeve_props)

@@ -14,8 +14,8 @@ Numbers. Stroke: opening 0-69 mm (the public SMP drivers' limit; datasheet strok
 speed limit 83 mm/s and max. gripping force 200 N (datasheet; the speed limit belongs to the servo
 and is not enforced by the plant). Housing 1.4 kg (datasheet weight). Assumptions: each jaw + PLA
 finger 0.10 kg; the ball screw and motor reflect 0.20 kg on the closing coordinate (the real
-drive is barely backdrivable, here a force source); pad 20 x 3 x 25 mm silicone, hydroelastic
-modulus 0.2 MPa, friction 0.6 on plastic.
+drive is barely backdrivable, here a force source); silicone pad 20 x 25 mm, friction 0.6 on plastic
+(its thickness and modulus: see ``Pg70Params.pad_size``).
 """
 
 from dataclasses import dataclass, field
@@ -54,8 +54,12 @@ class Pg70Params:
     jaw_mass: float = 0.10  # [kg] per jaw incl. PLA finger (assumption)
     reflected_mass: float = 0.20  # [kg] motor + ball screw on the closing coordinate (assumption)
     finger_reach: float = 0.045  # [m] pad centre from the jaw face along G.z
-    pad_size: tuple[float, float, float] = (0.020, 0.003, 0.025)  # [m] x (along object), y, z
-    pad_modulus: float = 2.0e5  # [Pa] silicone hydroelastic modulus (assumption)
+    # [m] x (along the object), y (thickness), z. Drake's compliant box has its pressure maximum
+    # on the medial plane: a 3 mm pad let a connector squeezed with 20 N pop through at 1.5 mm,
+    # so the pad is modelled 10 mm thick with the modulus raised to keep a silicone-like
+    # squeeze (about 0.2 mm at 3 N on a 10 mm connector, ~2.5e4 N/m).
+    pad_size: tuple[float, float, float] = (0.020, 0.010, 0.025)
+    pad_modulus: float = 2.0e6  # [Pa] hydroelastic modulus (assumption, see pad_size)
     pad_resolution: float = 5.0e-4  # [m] hydroelastic resolution hint
     pad_friction: float = 0.6  # silicone on plastic (assumption)
     pad_dissipation: float = 1.0  # [s/m] Hunt-Crossley
