@@ -17,6 +17,7 @@ import time
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
+
 from safegrip.models import load_arm_with_hand
 from safegrip.systems.effective_mass import (
     EffectiveMassAnalyzer,

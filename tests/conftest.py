@@ -7,6 +7,7 @@ from collections.abc import Callable
 
 import pytest
 from pydrake.multibody.plant import MultibodyPlant
+
 from safegrip.models import ArmWithHand, load_arm_with_hand
 
 
