@@ -4,8 +4,8 @@ The FSR 402 responds to the normal stress over its 12.7 mm active disc, not to t
 force. This module integrates the hydroelastic pressure field of each pad's contact surface over
 the disc: every triangle of the (polygonal) contact surface is split into 9 sub-triangles whose
 centroids are tested against the disc in the pad frame, with the pressure interpolated linearly
-from the vertices. Sliding a stepped connector profile along the pad moves pressure in and out of the disc,
-which is the physical slip signal the paper's detector differentiates.
+from the vertices. Sliding a stepped connector profile along the pad moves pressure in and out of
+the disc, which is the physical slip signal the paper's detector differentiates.
 
 A Drake finding this relies on: with SAP and a light connector, the solver's contact force is not
 the integral of the geometric pressure field (which is computed from the penetration of the current
