@@ -1,6 +1,9 @@
 """The ``safegrip`` command line: one command, subcommands per task.
 
-safegrip analyze effective-mass [--ur5-params current|pre2019] [--json] [--out DIR]
+    safegrip analyze effective-mass [--ur5-params current|pre2019] [--json] [--out DIR]
+    safegrip study cern-task [--trials N] [--seed S] [--quick] [--json] [--out DIR]
+    safegrip calibrate slip-threshold [--trials N] [--seed S] [--quick] [--json] [--out DIR]
+    safegrip calibrate force-reference [--repetitions N] [--json] [--out DIR]
 """
 
 from __future__ import annotations
@@ -37,6 +40,52 @@ def _analyze_effective_mass(args: argparse.Namespace) -> int:
     return 0
 
 
+def _print_result(args: argparse.Namespace, payload: dict, table: str, paths: list) -> None:
+    """``--json``: only the JSON on stdout; otherwise the table. Paths go to stderr."""
+    if args.json:
+        print(json.dumps(payload, allow_nan=False))
+    else:
+        print(table)
+    print("wrote " + ", ".join(str(p) for p in paths), file=sys.stderr)
+
+
+def _study_cern_task(args: argparse.Namespace) -> int:
+    from safegrip.diagrams.cern_study import study_main
+
+    out_dir = Path(args.out) if args.out else DEFAULT_OUT / "cern_task"
+    trials = args.trials if args.trials is not None else (2 if args.quick else 20)
+    summary = study_main(trials, args.seed, out_dir, progress=not args.json)
+    rows = [f"CERN plug/unplug tasks, {trials} trials per task and condition (seed {args.seed})"]
+    for name in ("with_modules", "without_modules"):
+        s = summary[name]
+        rows.append(
+            f"{name:<16} success {100 * s['success_rate']:5.1f} % of {s['trials']}"
+            f"  (unplug {100 * s['unplug']['success_rate']:.0f} %,"
+            f" plug {100 * s['plug']['success_rate']:.0f} %)"
+        )
+    rows.append(f"wall time {summary['wall_time_s']:.0f} s")
+    paths = [out_dir / n for n in ("cern_task.json", "cern_task_trials.csv", "cern_task_unplug.png")]
+    _print_result(args, summary, "\n".join(rows), paths)
+    return 0
+
+
+def _calibrate_force_reference(args: argparse.Namespace) -> int:
+    from safegrip.diagrams.force_reference_bench import bench_main
+
+    out_dir = Path(args.out) if args.out else DEFAULT_OUT / "force_reference"
+    result = bench_main(out_dir, args.repetitions, progress=not args.json)
+    rows = ["Force reference F_d (mean FSR grip force over plug + unplug repetitions)"]
+    rows += [f"{label:<16}{force:6.2f} N" for label, force in result["forces_N"].items()]
+    _print_result(args, result, "\n".join(rows), [result["file"]])
+    return 0
+
+
+def _calibrate_slip_threshold(args: argparse.Namespace) -> int:
+    from safegrip.diagrams import slip_calibration
+
+    return slip_calibration.run(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="safegrip",
@@ -66,6 +115,46 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", metavar="DIR", help=f"output folder (default: ./{DEFAULT_OUT}/effective_mass)"
     )
     em.set_defaults(func=_analyze_effective_mass)
+
+    study = sub.add_parser("study", help="simulated experiments of the papers")
+    study_sub = study.add_subparsers(dest="study", required=True, metavar="STUDY")
+    cern = study_sub.add_parser(
+        "cern-task",
+        help="plug/unplug a fibre connector with and without the touch/slip modules (paper 000)",
+        description=(
+            "Simulates the CERN paper's plug-in and unplug tasks with the FSR touch-and-slip "
+            "detector and force-and-slip controller, and with an operator's fixed grip, over "
+            "randomised connector properties; prints success rates, writes a CSV of the trials, "
+            "cern_task.json and a Fig. 8-style plot of one unplugging run."
+        ),
+    )
+    cern.add_argument("--trials", type=int, help="trials per task and condition (default 20)")
+    cern.add_argument("--seed", type=int, default=0, help="random seed of the trial draws")
+    cern.add_argument("--quick", action="store_true", help="2 trials per task (for tests)")
+    cern.add_argument("--json", action="store_true", help="print the headline numbers as JSON")
+    cern.add_argument("--out", metavar="DIR", help=f"output folder (default ./{DEFAULT_OUT}/cern_task)")
+    cern.set_defaults(func=_study_cern_task)
+
+    calibrate = sub.add_parser("calibrate", help="derive parameters from simulated bench tests")
+    calibrate_sub = calibrate.add_subparsers(dest="calibration", required=True, metavar="WHAT")
+    slip = calibrate_sub.add_parser(
+        "slip-threshold",
+        help="ROC of the FSR slip detector on simulated labelled grasps; picks alpha and delta",
+    )
+    from safegrip.diagrams import slip_calibration
+
+    slip_calibration.add_arguments(slip)
+    slip.set_defaults(func=_calibrate_slip_threshold)
+    force = calibrate_sub.add_parser(
+        "force-reference",
+        help="the force reference table from simulated plug/unplug repetitions (paper 000, 2.2)",
+    )
+    force.add_argument("--repetitions", type=int, default=3, help="per task and connector")
+    force.add_argument("--json", action="store_true", help="print the result as JSON")
+    force.add_argument(
+        "--out", metavar="DIR", help=f"output folder (default ./{DEFAULT_OUT}/force_reference)"
+    )
+    force.set_defaults(func=_calibrate_force_reference)
     return parser
 
 

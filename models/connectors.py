@@ -25,7 +25,6 @@ from pydrake.geometry import (
     AddContactMaterial,
     AddRigidHydroelasticProperties,
     Box,
-    Capsule,
     Cylinder,
     GeometryId,
     ProximityProperties,
@@ -195,21 +194,18 @@ def add_connector_and_coupler(
     for s in c.segments:
         centre = [0.5 * (s.x_back + s.x_front), 0, 0]
         span = s.x_front - s.x_back
-        if s is c.segments[0]:
-            # The ferrule's end is rounded (a capsule): a flat end face would catch on the
-            # sleeve's front edge (the point-contact normal stays axial) and block insertion.
-            r = s.size[0]
-            shape, X = Capsule(r, span - 2 * r), RigidTransform(_X_ALONG_AXIS, centre)
-        elif len(s.size) == 1:
+        if len(s.size) == 1:
             shape, X = Cylinder(s.size[0], span), RigidTransform(_X_ALONG_AXIS, centre)
         else:
             shape, X = Box(span, *s.size), RigidTransform(centre)
         ids[s.name] = plant.RegisterCollisionGeometry(body, X, shape, s.name, props)
         plant.RegisterVisualGeometry(body, X, shape, s.name, [0.1, 0.5, 0.9, 1])
 
-    # The coupler's split sleeve: two point-contact halves above and below the ferrule, capsules
-    # along the axis (capsule-capsule contact is exact, and the rounded ends give a lead-in:
-    # box halves caught the ferrule's end on their front face).
+    # The coupler's split sleeve: two spheres pressing on the ferrule from above and below.
+    # Spheres give the lead-in: the ferrule's end rim meets a curved surface, so the normal
+    # turns radial as it enters. (Box halves caught the end face on their front face; capsule
+    # penetration, FCL's GJK/EPA, returned axial normals; a sphere on the ferrule tip doubled
+    # the preload where it overlapped the cylinder. Each of these blocked the insertion.)
     sleeve_props = ProximityProperties()
     AddContactMaterial(
         point_stiffness=c.sleeve_stiffness,
