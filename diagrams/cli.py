@@ -1,9 +1,9 @@
 """The ``safegrip`` command line: one command, subcommands per task.
 
-    safegrip analyze effective-mass [--ur5-params current|pre2019] [--json] [--out DIR]
-    safegrip study cern-task [--trials N] [--seed S] [--quick] [--json] [--out DIR]
-    safegrip calibrate slip-threshold [--trials N] [--seed S] [--quick] [--json] [--out DIR]
-    safegrip calibrate force-reference [--repetitions N] [--json] [--out DIR]
+safegrip analyze effective-mass [--ur5-params current|pre2019] [--json] [--out DIR]
+safegrip study cern-task [--trials N] [--seed S] [--quick] [--json] [--out DIR]
+safegrip calibrate slip-threshold [--trials N] [--seed S] [--quick] [--json] [--out DIR]
+safegrip calibrate force-reference [--repetitions N] [--json] [--out DIR]
 """
 
 from __future__ import annotations
@@ -64,7 +64,9 @@ def _study_cern_task(args: argparse.Namespace) -> int:
             f" plug {100 * s['plug']['success_rate']:.0f} %)"
         )
     rows.append(f"wall time {summary['wall_time_s']:.0f} s")
-    paths = [out_dir / n for n in ("cern_task.json", "cern_task_trials.csv", "cern_task_unplug.png")]
+    paths = [
+        out_dir / n for n in ("cern_task.json", "cern_task_trials.csv", "cern_task_unplug.png")
+    ]
     _print_result(args, summary, "\n".join(rows), paths)
     return 0
 
@@ -132,7 +134,9 @@ def build_parser() -> argparse.ArgumentParser:
     cern.add_argument("--seed", type=int, default=0, help="random seed of the trial draws")
     cern.add_argument("--quick", action="store_true", help="2 trials per task (for tests)")
     cern.add_argument("--json", action="store_true", help="print the headline numbers as JSON")
-    cern.add_argument("--out", metavar="DIR", help=f"output folder (default ./{DEFAULT_OUT}/cern_task)")
+    cern.add_argument(
+        "--out", metavar="DIR", help=f"output folder (default ./{DEFAULT_OUT}/cern_task)"
+    )
     cern.set_defaults(func=_study_cern_task)
 
     calibrate = sub.add_parser("calibrate", help="derive parameters from simulated bench tests")

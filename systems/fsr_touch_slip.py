@@ -63,10 +63,11 @@ class TouchSlipParams:
 
     window: int = 5  # W, samples averaged (eq. 1)
     rest_samples: int = 10  # R, calibration samples after (re)start: v_rest (step 1 of 2.1)
-    # placeholder: replaced by the value chosen by `safegrip calibrate slip-threshold`
-    touch_delta: float = 0.05  # delta [V] (or [N]), minimum variation when pressed (eq. 3)
-    # placeholder: replaced by the value chosen by `safegrip calibrate slip-threshold`
-    slip_alpha: float = 0.5  # alpha [V/s] (or [N/s]), derivative threshold from a ROC (eq. 5)
+    # delta and alpha as chosen by `safegrip calibrate slip-threshold` (seed 0, 24 simulated
+    # grasps): delta = 5 x the FSR noise std; alpha = max TPR at a per-sample FPR <= 0.3 %
+    # (ROC AUC 0.69; see diagrams/slip_calibration.py for why not Youden's J).
+    touch_delta: float = 0.025  # delta [V] (or [N]), minimum variation when pressed (eq. 3)
+    slip_alpha: float = 0.42  # alpha [V/s] (or [N/s]), derivative threshold from a ROC (eq. 5)
     period: float = 0.01  # sampling period [s]: the paper's 100 Hz
     signal: str = "voltage"  # "voltage" (falls with force) or "force" (rises with force)
     slip_polarity: str = "paper"  # "paper": the sign above; "both": |derivative| >= alpha

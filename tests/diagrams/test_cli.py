@@ -62,3 +62,26 @@ def test_bad_parameter_set_is_a_clear_usage_error() -> None:
     result = _safegrip("analyze", "effective-mass", "--ur5-params", "hydro")
     assert result.returncode == 2
     assert "invalid choice: 'hydro'" in result.stderr
+
+
+def test_study_cern_task_quick_runs_and_reports(tmp_path) -> None:
+    out = tmp_path / "cern"
+    result = _safegrip("study", "cern-task", "--quick", "--json", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    data = json.loads(result.stdout)
+    for name in ("with_modules", "without_modules"):
+        assert data[name]["trials"] == 4  # 2 unplug + 2 plug
+        assert 0.0 <= data[name]["success_rate"] <= 1.0
+        assert {"unplug", "plug"} <= set(data[name])
+    assert (out / "cern_task_unplug.png").read_bytes()[:4] == b"\x89PNG"
+    rows = (out / "cern_task_trials.csv").read_text().splitlines()
+    assert len(rows) == 1 + 8
+
+
+def test_force_reference_bench_measures_a_grip(tmp_path) -> None:
+    from safegrip.diagrams.force_reference_bench import measure_grip_forces
+
+    forces = measure_grip_forces("fc_connector", repetitions=1, iterations=3)
+    assert len(forces) == 2  # one plug, one unplug
+    # The sleeve holds with 1.2-2 N, silicone on plastic mu ~0.6: a grip of a few newtons.
+    assert all(0.5 < f < 10.0 for f in forces)

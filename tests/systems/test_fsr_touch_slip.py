@@ -32,6 +32,14 @@ Q = 5.0 / 1024  # 10-bit ADC on 5 V
 NOISE = 0.005  # [V] std
 REST_V, GRASP_V = 4.0, 3.0  # FSR divider voltage: falls as the force rises
 
+# The tests' latency and noise arithmetic uses these thresholds (the defaults are the calibrated
+# ones and may change when `safegrip calibrate slip-threshold` is rerun).
+REFERENCE_THRESHOLDS = {"touch_delta": 0.05, "slip_alpha": 0.5}
+
+
+def _params(**overrides) -> TouchSlipParams:
+    return TouchSlipParams(**{**REFERENCE_THRESHOLDS, **overrides})
+
 
 def adc(v: np.ndarray, rng: np.random.Generator, std: float = NOISE) -> np.ndarray:
     """Gaussian noise then 10-bit quantisation, as the Arduino reads the divider."""
@@ -53,7 +61,7 @@ def grasp(n: int, onset: int = 20) -> np.ndarray:
 
 
 def test_defaults_are_the_papers() -> None:
-    p = TouchSlipParams()
+    p = _params()
     assert (p.window, p.rest_samples, p.period, p.signal) == (5, 10, 0.01, "voltage")
     assert (p.slip_polarity, p.derivative) == ("paper", "sliding")
     assert (p.touch_start, p.slip_start, p.holdoff_samples) == (10, 10, 15)
@@ -87,7 +95,7 @@ def test_from_yaml(tmp_path) -> None:
     ],
 )
 def test_bad_parameters_name_the_field(field, value) -> None:
-    p = TouchSlipParams(**{field: value})
+    p = _params(**{field: value})
     with pytest.raises(ValueError, match=field):
         detect_touch_slip(np.zeros((20, 2)), p)
     with pytest.raises(ValueError, match=field):
@@ -107,7 +115,7 @@ def test_bad_shapes_and_sizes() -> None:
 def test_core_follows_equations_1_to_5() -> None:
     rng = np.random.default_rng(3)
     x = REST_V - np.cumsum(0.02 * rng.standard_normal((300, 2)), axis=0)
-    p = TouchSlipParams(settle_time=0.0)
+    p = _params(settle_time=0.0)
     tr = touch_slip_signals(x, p)
     for f in range(2):
         m = np.convolve(x[:, f], np.ones(W) / W, mode="valid")  # eq. 1
@@ -126,12 +134,12 @@ def test_core_follows_equations_1_to_5() -> None:
 
 def test_nothing_during_the_rest_period() -> None:
     v = np.full((40, 2), 1.0)  # pressed from the start: calibrates at 1.0 V, no touch seen
-    touch, slip = detect_touch_slip(v)
+    touch, slip = detect_touch_slip(v, _params())
     assert not touch.any() and not slip.any()
     v[:5] = REST_V  # pressed inside the rest period: v_rest = 2.5 V, outputs 0 until sample 10
-    touch, _ = detect_touch_slip(v, TouchSlipParams(settle_time=0.0))
+    touch, _ = detect_touch_slip(v, _params(settle_time=0.0))
     assert not touch[:10].any() and touch[10:].all()
-    touch, _ = detect_touch_slip(v[:9])  # shorter than the rest period: all 0
+    touch, _ = detect_touch_slip(v[:9], _params())  # shorter than the rest period: all 0
     assert touch.shape == (9, 2) and not touch.any()
 
 
@@ -141,24 +149,24 @@ def test_touch_latency_on_a_step(h, latency) -> None:
     for onset in range(30, 35):  # every phase of the blocked sets
         v = np.full(80, REST_V)
         v[onset:] -= h
-        touch, _ = detect_touch_slip(v)
+        touch, _ = detect_touch_slip(v, _params())
         assert first_index(touch) == onset + latency
         assert touch[onset + latency :].all()
-        blocked, _ = detect_touch_slip(v, TouchSlipParams(derivative="blocked"))
+        blocked, _ = detect_touch_slip(v, _params(derivative="blocked"))
         k = first_index(blocked)
         assert onset + latency <= k <= onset + 2 * W - 2 and (k + 1) % W == 0
     v = np.full(80, REST_V)
     v[30:] -= 0.04  # below delta: never a touch
-    assert not detect_touch_slip(v)[0].any()
+    assert not detect_touch_slip(v, _params())[0].any()
 
 
 def test_touch_on_a_noisy_step_and_ramp() -> None:
     rng = np.random.default_rng(0)
-    touch, _ = detect_touch_slip(adc(grasp(100, onset=40), rng))
+    touch, _ = detect_touch_slip(adc(grasp(100, onset=40), rng), _params())
     assert first_index(touch) == 40 and touch[40:].all() and not touch[:40].any()
     v = np.full(200, REST_V)
     v[50:] -= 0.5 * T * np.arange(1, 151)  # 0.5 V/s: crosses delta = 0.05 V at sample 60
-    touch, _ = detect_touch_slip(adc(v, rng))
+    touch, _ = detect_touch_slip(adc(v, rng), _params())
     assert 60 <= first_index(touch) <= 60 + (W - 1) // 2 + 1  # + the mean's lag
 
 
@@ -167,12 +175,12 @@ def test_slip_latency_on_a_step_release(h, latency) -> None:
     assert latency == max(0, math.ceil(0.5 * W * W * T / h) - 1)
     v = grasp(140)
     v[80:] += h  # pressure lost: the voltage jumps up, still touched
-    touch, slip = detect_touch_slip(v)
+    touch, slip = detect_touch_slip(v, _params())
     assert touch[20:].all()
     # D is a triangle over 2W - 1 samples: slip from onset + latency, symmetric about W - 1.
     assert list(np.flatnonzero(slip)) == list(range(80 + latency, 80 + 2 * W - 1 - latency))
     v[80:] += 0.02 - h  # h < alpha W period = 0.025 V: never a slip
-    assert not detect_touch_slip(v)[1].any()
+    assert not detect_touch_slip(v, _params())[1].any()
 
 
 @pytest.mark.parametrize("rate", [0.51, 1.0, 2.0, 5.0])
@@ -180,22 +188,22 @@ def test_slip_latency_on_a_ramp_release(rate) -> None:
     for start in range(60, 65):
         v = grasp(160)
         v[start:] += rate * T * np.arange(1, 161 - start).clip(max=15)  # 15 samples, then held
-        _, slip = detect_touch_slip(v)
+        _, slip = detect_touch_slip(v, _params())
         k = first_index(slip)
         assert start <= k <= start + 2 * W - 2
         assert slip[start + 2 * W - 2 : start + 15].all()  # D = rate >= alpha on the ramp
-        _, blocked = detect_touch_slip(v, TouchSlipParams(derivative="blocked"))
+        _, blocked = detect_touch_slip(v, _params(derivative="blocked"))
         assert start <= first_index(blocked) <= start + 3 * W - 3
     v = grasp(160)
     v[60:] += 0.45 * T * np.arange(1, 101)  # slower than alpha: the grasp just relaxes
-    assert not detect_touch_slip(v)[1].any()
+    assert not detect_touch_slip(v, _params())[1].any()
 
 
 def test_slip_on_a_noisy_ramp() -> None:
     rng = np.random.default_rng(1)
     v = grasp(200, onset=20)
     v[100:] += 2.0 * T * np.arange(1, 101).clip(max=30)  # 2 V/s slip for 0.3 s
-    touch, slip = detect_touch_slip(adc(np.column_stack([v, v]), rng))
+    touch, slip = detect_touch_slip(adc(np.column_stack([v, v]), rng), _params())
     for f in range(2):
         assert not slip[:100, f].any()
         assert 100 <= first_index(slip[:, f]) <= 100 + 2 * W - 2
@@ -207,13 +215,13 @@ def test_no_false_slip_on_a_steady_noisy_grasp() -> None:
     v = adc(np.full((20_000, 2), GRASP_V), rng)
     s = math.sqrt(NOISE**2 + Q**2 / 12)  # Gaussian + quantisation
     sigma_d = s * math.sqrt(2 / W) / (W * T)  # std of D for white noise: 0.066 V/s
-    measured = touch_slip_signals(v, TouchSlipParams()).derivative[2 * W :].std(axis=0)
+    measured = touch_slip_signals(v, _params()).derivative[2 * W :].std(axis=0)
     np.testing.assert_allclose(measured, sigma_d, rtol=0.1)
-    assert TouchSlipParams().slip_alpha / sigma_d == pytest.approx(7.6, abs=0.1)
+    assert _params().slip_alpha / sigma_d == pytest.approx(7.6, abs=0.1)
     trace = adc(np.column_stack([grasp(600), grasp(600, onset=30)]), rng)  # 6 s grasp
     for polarity in ("paper", "both"):
         for derivative in ("sliding", "blocked"):
-            p = TouchSlipParams(slip_polarity=polarity, derivative=derivative)
+            p = _params(slip_polarity=polarity, derivative=derivative)
             touch, slip = detect_touch_slip(trace, p)
             assert touch[40:].all() and not slip.any(), (polarity, derivative)
 
@@ -226,17 +234,17 @@ def test_force_mode_is_the_mirror_of_voltage_mode() -> None:
     for polarity in ("paper", "both"):
         for derivative in ("sliding", "blocked"):
             kw = {"slip_polarity": polarity, "derivative": derivative}
-            tv, sv = detect_touch_slip(v, TouchSlipParams(**kw))
-            tf, sf = detect_touch_slip(-v, TouchSlipParams(signal="force", **kw))
+            tv, sv = detect_touch_slip(v, _params(**kw))
+            tf, sf = detect_touch_slip(-v, _params(signal="force", **kw))
             np.testing.assert_array_equal(tf, tv)
             np.testing.assert_array_equal(sf, sv)
             assert tv.any() and (sv.any() or polarity == "both")
-    assert not detect_touch_slip(-v[:, 1])[0].any()  # the wrong sign sees no touch
+    assert not detect_touch_slip(-v[:, 1], _params())[0].any()  # the wrong sign sees no touch
     # A force trace in newtons: 0 N at rest, 5 N grasp, the force falls at 10 N/s while slipping.
     f = np.zeros(200)
     f[40:] = 5.0
     f[120:] -= 10 * T * np.arange(1, 81).clip(max=30)
-    p = TouchSlipParams(signal="force", touch_delta=0.5, slip_alpha=2.0)
+    p = _params(signal="force", touch_delta=0.5, slip_alpha=2.0)
     touch, slip = detect_touch_slip(f + 0.01 * rng.standard_normal(200), p)
     assert first_index(touch) == 40 and 120 <= first_index(slip) <= 120 + 2 * W - 2
 
@@ -249,10 +257,10 @@ def test_hold_off_suppresses_slip_while_the_grasp_settles() -> None:
     v[50:] = GRASP_V - 0.2 * np.exp(-np.arange(200) * T / 0.015)
     v[150:] += 2.0 * T * np.arange(1, 101).clip(max=30)  # a true slip later
     v = adc(v, rng, std=0.002)
-    _, eager = detect_touch_slip(v, TouchSlipParams(settle_time=0.0))
+    _, eager = detect_touch_slip(v, _params(settle_time=0.0))
     assert eager[50:65].any()  # the false slip
-    _, short = detect_touch_slip(v, TouchSlipParams(settle_time=0.1))
-    touch, slip = detect_touch_slip(v)  # default 0.15 s
+    _, short = detect_touch_slip(v, _params(settle_time=0.1))
+    touch, slip = detect_touch_slip(v, _params())  # default 0.15 s
     assert first_index(touch) == 50 and touch[50:].all()
     assert not slip[:150].any()
     assert 150 <= first_index(slip) <= 150 + 2 * W - 2  # the true slip is still caught
@@ -262,19 +270,19 @@ def test_hold_off_suppresses_slip_while_the_grasp_settles() -> None:
 def test_slip_polarity_both_flags_a_pressure_rise() -> None:
     v = grasp(150)
     v[80:] -= 0.2  # the pressure rises: negative voltage derivative
-    assert not detect_touch_slip(v)[1].any()
-    _, slip = detect_touch_slip(v, TouchSlipParams(slip_polarity="both"))
+    assert not detect_touch_slip(v, _params())[1].any()
+    _, slip = detect_touch_slip(v, _params(slip_polarity="both"))
     assert first_index(slip) == 80 and slip[80 : 80 + 2 * W - 1].all() and slip.sum() == 9
 
 
 def test_slip_is_reported_only_while_touching() -> None:
     v = np.full(100, REST_V)
     v[40:] += 2.0 * T * np.arange(1, 61)  # a fast rise above the rest level: no contact
-    touch, slip = detect_touch_slip(v, TouchSlipParams(slip_polarity="both"))
+    touch, slip = detect_touch_slip(v, _params(slip_polarity="both"))
     assert not touch.any() and not slip.any()
     v = grasp(150)
     v[100:] = REST_V  # release: slip while still touched, none after
-    touch, slip = detect_touch_slip(v)
+    touch, slip = detect_touch_slip(v, _params())
     assert slip[100] and not (slip & ~touch).any() and not touch[105:].any()
 
 
@@ -335,7 +343,7 @@ def _two_finger_trace(n: int = 700, seed: int = 6) -> np.ndarray:
     ],
 )
 def test_leaf_system_equals_the_core_sample_for_sample(kw) -> None:
-    params = TouchSlipParams(**kw)
+    params = _params(**kw)
     x = _two_finger_trace()
     x = -x if params.signal == "force" else x
     touch, slip, v_mean = _simulate(params, x)
@@ -347,7 +355,7 @@ def test_leaf_system_equals_the_core_sample_for_sample(kw) -> None:
 
 
 def test_recalibrate_restarts_the_calibration() -> None:
-    params = TouchSlipParams()
+    params = _params()
     x = _two_finger_trace()
     recal = np.zeros(len(x))
     recal[300] = 1.0  # a one-tick pulse during the grasp
@@ -364,7 +372,7 @@ def test_recalibrate_restarts_the_calibration() -> None:
 
 
 def test_a_reset_context_restarts_the_calibration() -> None:
-    params = TouchSlipParams()
+    params = _params()
     x = _two_finger_trace(n=200)
     first, second = _simulate(params, x, reruns=2)
     np.testing.assert_array_equal(first, second)
@@ -379,13 +387,13 @@ def test_a_reset_context_restarts_the_calibration() -> None:
 
 
 def test_ports() -> None:
-    detector = FsrTouchSlipDetector(num_fingers=3)
+    detector = FsrTouchSlipDetector(_params(), num_fingers=3)
     assert detector.get_fsr_input_port().get_name() == "fsr_voltage"
     assert detector.get_fsr_input_port().size() == 3
     assert detector.GetInputPort("recalibrate").size() == 1
     for name in ("touch", "slip", "v_mean"):
         assert detector.GetOutputPort(name).size() == 3
-    force = FsrTouchSlipDetector(TouchSlipParams(signal="force"))
+    force = FsrTouchSlipDetector(_params(signal="force"))
     assert force.get_fsr_input_port().get_name() == "fsr_force"
     assert force.GetUniquePeriodicDiscreteUpdateAttribute().period_sec() == 0.01
 
