@@ -1,4 +1,4 @@
-"""The simulated CERN station: port contract, the FSR-disc signal, the sleeve retention, the tasks."""
+"""The simulated CERN station: port contract, FSR-disc signal, sleeve retention, the tasks."""
 
 import numpy as np
 import pytest
