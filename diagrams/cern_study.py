@@ -3,9 +3,15 @@
 Paper 000, section 3: with the touch-and-slip detector and the force-and-slip controller every task
 succeeded (100 %); without them the overall relative efficiency was under 70 % (experts) and
 under 40 % (naive users). Here the operator is simulated (``OperatorGrip``: a fixed jaw force or a
-fixed position, drawn per trial) and the disturbances are the connector's: pad and sleeve friction,
-the sleeve's preload (retention 1.2-4 N), the pull speed and the grasp point. Both conditions see
-the same draws (paired trials), so the difference is the modules'.
+fixed position, drawn per trial), as are the arm's speed and the grasp point. Both conditions see
+the same draws (paired trials), so the difference is the modules'. Two sets of connector ranges:
+
+* ``bench`` (default): the paper's setting. Its experiments used the test bench's own connector and
+  coupler, the ones the force reference table was measured on, so only part-to-part variation is
+  drawn (friction +-10 %, sleeve preload +-10 %).
+* ``stress``: connectors unlike the bench's: pad friction 0.35-0.7, sleeve friction 0.3-0.9 and
+  preload 0.8-2x (retention 1.2-4 N). The table's F_d is then often too low, and the slip term has
+  to make up the difference.
 """
 
 import csv
@@ -26,16 +32,25 @@ FORCE_REFERENCES = Path(__file__).resolve().parent.parent / "models" / "force_re
 
 @dataclass
 class StudyRanges:
-    """Ranges the trials are drawn from (uniform), SI units. Assumptions, stated in the README."""
+    """Ranges the trials are drawn from (uniform), SI units. Assumptions, stated in the README.
+    The defaults are the ``bench`` set; ``STRESS_RANGES`` widens the connector's."""
 
-    pad_friction: tuple[float, float] = (0.35, 0.7)  # silicone on a dusty / clean housing
-    sleeve_friction: tuple[float, float] = (0.3, 0.9)
-    sleeve_stiffness_scale: tuple[float, float] = (0.8, 2.0)  # retention ~1.2-4 N
+    pad_friction: tuple[float, float] = (0.54, 0.66)  # nominal 0.6, +-10 %
+    sleeve_friction: tuple[float, float] = (0.45, 0.55)  # nominal 0.5, +-10 %
+    sleeve_stiffness_scale: tuple[float, float] = (0.9, 1.1)  # preload +-10 %
     speed: tuple[float, float] = (0.015, 0.05)  # [m/s] the arm's pull / push
     grasp_offset: tuple[float, float] = (-0.0015, 0.0015)  # [m]
     operator_force: tuple[float, float] = (1.0, 6.0)  # [N] fixed-current grip
     operator_squeeze: tuple[float, float] = (2e-5, 3e-4)  # [m] fixed-position grip
     position_mode_share: float = 0.5  # operators choosing MOVE_POS over MOVE_CUR
+
+
+STRESS_RANGES = StudyRanges(
+    pad_friction=(0.35, 0.7),  # silicone on a dusty / clean housing
+    sleeve_friction=(0.3, 0.9),
+    sleeve_stiffness_scale=(0.8, 2.0),  # retention ~1.2-4 N
+)
+RANGES = {"bench": StudyRanges(), "stress": STRESS_RANGES}
 
 
 def draw_trials(n: int, seed: int, tasks=("unplug", "plug"), ranges=None) -> list[TrialSpec]:
@@ -167,12 +182,16 @@ def fig8_trial(trials: list[TrialSpec]) -> TrialSpec:
                         "sleeve_friction": 0.8, "speed": 0.03, "grasp_offset": 0.0})  # fmt: skip
 
 
-def study_main(trials_per_task: int, seed: int, out_dir: Path, progress: bool = True) -> dict:
+def study_main(
+    trials_per_task: int, seed: int, out_dir: Path, progress: bool = True, ranges: str = "bench"
+) -> dict:
     """Runs the study, writes CSV + JSON + the Fig. 8 plot; returns the JSON dict."""
     from tqdm import tqdm
 
+    if ranges not in RANGES:
+        raise ValueError(f"unknown ranges {ranges!r}; valid: {', '.join(RANGES)}")
     start = time.perf_counter()
-    trials = draw_trials(trials_per_task, seed)
+    trials = draw_trials(trials_per_task, seed, ranges=RANGES[ranges])
     bar = tqdm(total=2 * len(trials), desc="cern-task trials", disable=not progress)
     study = run_study(trials, bar)
     bar.close()
@@ -184,6 +203,7 @@ def study_main(trials_per_task: int, seed: int, out_dir: Path, progress: bool = 
     plot_unplug_run(run, shown, out_dir / "cern_task_unplug.png",
                     f"Unplugging with the modules (success: {run.success})")  # fmt: skip
     summary["seed"] = seed
+    summary["ranges"] = ranges
     summary["wall_time_s"] = time.perf_counter() - start
     (out_dir / "cern_task.json").write_text(json.dumps(summary, indent=2, allow_nan=False))
     return summary

@@ -1,7 +1,8 @@
 """The ``safegrip`` command line: one command, subcommands per task.
 
 safegrip analyze effective-mass [--ur5-params current|pre2019] [--json] [--out DIR]
-safegrip study cern-task [--trials N] [--seed S] [--quick] [--json] [--out DIR]
+safegrip study cern-task [--trials N] [--seed S] [--ranges bench|stress] [--quick] [--json]
+                         [--out DIR]
 safegrip calibrate slip-threshold [--trials N] [--seed S] [--quick] [--json] [--out DIR]
 safegrip calibrate force-reference [--repetitions N] [--json] [--out DIR]
 """
@@ -54,8 +55,11 @@ def _study_cern_task(args: argparse.Namespace) -> int:
 
     out_dir = Path(args.out) if args.out else DEFAULT_OUT / "cern_task"
     trials = args.trials if args.trials is not None else (2 if args.quick else 20)
-    summary = study_main(trials, args.seed, out_dir, progress=not args.json)
-    rows = [f"CERN plug/unplug tasks, {trials} trials per task and condition (seed {args.seed})"]
+    summary = study_main(trials, args.seed, out_dir, progress=not args.json, ranges=args.ranges)
+    rows = [
+        f"CERN plug/unplug tasks, {args.ranges} connectors, {trials} trials per task and"
+        f" condition (seed {args.seed})"
+    ]
     for name in ("with_modules", "without_modules"):
         s = summary[name]
         rows.append(
@@ -133,6 +137,12 @@ def build_parser() -> argparse.ArgumentParser:
     cern.add_argument("--trials", type=int, help="trials per task and condition (default 20)")
     cern.add_argument("--seed", type=int, default=0, help="random seed of the trial draws")
     cern.add_argument("--quick", action="store_true", help="2 trials per task (for tests)")
+    cern.add_argument(
+        "--ranges",
+        choices=("bench", "stress"),
+        default="bench",
+        help="connector variation: the paper's bench connector (part-to-part, default) or wide",
+    )
     cern.add_argument("--json", action="store_true", help="print the headline numbers as JSON")
     cern.add_argument(
         "--out", metavar="DIR", help=f"output folder (default ./{DEFAULT_OUT}/cern_task)"
