@@ -3,6 +3,7 @@
 safegrip analyze effective-mass [--ur5-params current|pre2019] [--json] [--out DIR]
 safegrip study cern-task [--trials N] [--seed S] [--ranges bench|stress] [--quick] [--json]
                          [--out DIR]
+safegrip study tipping-mass [--quick] [--json] [--out DIR]
 safegrip calibrate slip-threshold [--trials N] [--seed S] [--quick] [--json] [--out DIR]
 safegrip calibrate force-reference [--repetitions N] [--json] [--out DIR]
 """
@@ -72,6 +73,28 @@ def _study_cern_task(args: argparse.Namespace) -> int:
         out_dir / n for n in ("cern_task.json", "cern_task_trials.csv", "cern_task_unplug.png")
     ]
     _print_result(args, summary, "\n".join(rows), paths)
+    return 0
+
+
+def _study_tipping_mass(args: argparse.Namespace) -> int:
+    from safegrip.diagrams.tipping_mass_study import tipping_main
+
+    out_dir = Path(args.out) if args.out else DEFAULT_OUT / "tipping_mass"
+    r = tipping_main(out_dir, quick=args.quick, progress=not args.json)
+    rows = [
+        "Largest end-point mass that does not tip the Table I box at 0.5 m/s"
+        f" (restitution {r['restitution']:.2f} from Hunt-Crossley d = "
+        f"{r['dissipation_s_per_m']:.3f} s/m)",
+        f"passive (soft impedance)      {1e3 * r['passive_kg']:6.1f} g   (paper 84 g)",
+        f"reactive, no latency          {1e3 * r['reactive_kg']:6.1f} g   (paper 105 g)",
+    ]
+    rows += [
+        f"reactive, {1e3 * c['latency_s']:4.1f} ms latency     {1e3 * c['m_eff_kg']:6.1f} g"
+        for c in r["reactive_latency_curve"][1:]
+    ]
+    rows.append(f"wall time {r['wall_time_s']:.0f} s")
+    paths = [out_dir / "tipping_mass.json", out_dir / "tipping_mass.png"]
+    _print_result(args, r, "\n".join(rows), paths)
     return 0
 
 
@@ -148,6 +171,22 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", metavar="DIR", help=f"output folder (default ./{DEFAULT_OUT}/cern_task)"
     )
     cern.set_defaults(func=_study_cern_task)
+
+    tip = study_sub.add_parser(
+        "tipping-mass",
+        help="largest end-point mass that does not tip a tall box (paper 003, Table I)",
+        description=(
+            "The Table I study: a finger of effective mass m_eff hits a 270 g, 55 x 260 mm box at "
+            "0.5 m/s; finds by bisection the largest m_eff that does not tip it, passive and with "
+            "the finger pulled away after contact (over detection latency)."
+        ),
+    )
+    tip.add_argument("--quick", action="store_true", help="two latencies, coarse bisection")
+    tip.add_argument("--json", action="store_true", help="print the headline numbers as JSON")
+    tip.add_argument(
+        "--out", metavar="DIR", help=f"output folder (default ./{DEFAULT_OUT}/tipping_mass)"
+    )
+    tip.set_defaults(func=_study_tipping_mass)
 
     calibrate = sub.add_parser("calibrate", help="derive parameters from simulated bench tests")
     calibrate_sub = calibrate.add_subparsers(dest="calibration", required=True, metavar="WHAT")
