@@ -4,6 +4,7 @@ safegrip analyze effective-mass [--ur5-params current|pre2019] [--json] [--out D
 safegrip study cern-task [--trials N] [--seed S] [--ranges bench|stress] [--quick] [--json]
                          [--out DIR]
 safegrip study tipping-mass [--quick] [--json] [--out DIR]
+safegrip study shift-topple [--ur5-params current|pre2019] [--quick] [--json] [--out DIR]
 safegrip calibrate slip-threshold [--trials N] [--seed S] [--quick] [--json] [--out DIR]
 safegrip calibrate force-reference [--repetitions N] [--json] [--out DIR]
 """
@@ -98,6 +99,32 @@ def _study_tipping_mass(args: argparse.Namespace) -> int:
     return 0
 
 
+def _study_shift_topple(args: argparse.Namespace) -> int:
+    from safegrip.diagrams.shift_topple_study import shift_topple_main
+
+    out_dir = Path(args.out) if args.out else DEFAULT_OUT / "shift_topple"
+    r = shift_topple_main(out_dir, args.quick, args.ur5_params, progress=not args.json)
+    m = r["m_eff_kg"]
+    rows = [
+        "Max. contact speed without failure [mm/s] (cap 200 = limited by robot); paper in ()",
+        f"m_eff: EH {1e3 * m['eh']:.0f} g, EH geared {1e3 * m['eh_geared']:.0f} g"
+        f" (UR5 parameters {r['ur5_parameters']})",
+    ]
+    for set_name, objects in r["results"].items():
+        for obj, conds in objects.items():
+            paper = r["paper_mm_s"][set_name].get(obj, {})
+            cells = []
+            for cond, c in conds.items():
+                ref = paper.get(cond, "-") if cond in paper else "-"
+                ref = "cap" if cond in paper and ref is None else ref
+                cells.append(f"{cond} {c['max_speed_mm_s']:.0f} ({ref})")
+            rows.append(f"{set_name:<12} {obj:<15} " + ", ".join(cells))
+    rows.append(f"wall time {r['wall_time_s']:.0f} s")
+    paths = [out_dir / "shift_topple.json", out_dir / "shift_topple.png"]
+    _print_result(args, r, "\n".join(rows), paths)
+    return 0
+
+
 def _calibrate_force_reference(args: argparse.Namespace) -> int:
     from safegrip.diagrams.force_reference_bench import bench_main
 
@@ -187,6 +214,24 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", metavar="DIR", help=f"output folder (default ./{DEFAULT_OUT}/tipping_mass)"
     )
     tip.set_defaults(func=_study_tipping_mass)
+
+    st = study_sub.add_parser(
+        "shift-topple",
+        help="fastest contact that neither shifts nor topples an object (paper 003, Fig. 6)",
+        description=(
+            "Table III objects pushed at half height on wood (failure: > 2 mm shift) and near "
+            "the top on a rubber mat (failure: toppled) by EH, EH geared and EH reactive; "
+            "bisection on the speed up to the robot's 200 mm/s."
+        ),
+    )
+    st.add_argument("--ur5-params", choices=("current", "pre2019"), default="current",
+                    help="UR5 parameters behind the conditions' effective masses")  # fmt: skip
+    st.add_argument("--quick", action="store_true", help="two objects, coarse bisection")
+    st.add_argument("--json", action="store_true", help="print the headline numbers as JSON")
+    st.add_argument(
+        "--out", metavar="DIR", help=f"output folder (default ./{DEFAULT_OUT}/shift_topple)"
+    )
+    st.set_defaults(func=_study_shift_topple)
 
     calibrate = sub.add_parser("calibrate", help="derive parameters from simulated bench tests")
     calibrate_sub = calibrate.add_subparsers(dest="calibration", required=True, metavar="WHAT")

@@ -2,284 +2,32 @@
 (Exploratory Hand paper 003, section II-A, Table I: Working Model 2D found 84 g passive, 105 g with
 the finger accelerated away after contact).
 
-Scene (Table I): friction 0.3 (static = dynamic) for all bodies, restitution 0.8, a 55 x 260 mm
-uniform box of 270 g (depth 190 mm, a cereal box: Table I is planar, the depth only keeps the box
-from rolling sideways). The end point is the collision's reduced model (section II-A: "a collision
-involving an articulated body can be reduced to a rigid body collision where the rigid body
-instantaneously has mass equal to the effective end-point mass"): a sphere of mass m_eff on the
-robot's carriage, behind a soft impedance (a spring of ``finger_stiffness`` along the push).
-
-* The robot moves at ``speed`` until contact is detected (``detection_latency`` after the finger
-  first touches), then stops with ``stop_deceleration``.
-* (i) passive: the finger only rides its spring. (ii) reactive: after detection, a control force of
-  ``reactive_force`` pulls the finger back (the paper's maximum-current "EH reactive").
-* The box tips when it rotates past its static stability angle atan(w/h) = 12 deg.
-
-Restitution. Drake's point contact has no coefficient of restitution: e falls with the
-Hunt-Crossley dissipation d and with the impact speed. ``calibrate_dissipation`` finds the d that
-gives e = 0.8 in a wall test of the finger at ``speed`` (0.578 s/m at 0.5 m/s; with d = 0 the
-discrete contact still gives e = 0.95), so restitution is right at the study's speed only.
-The bottom of the box is four small spheres (point contact with a half-space returns one point for
-a box; corner spheres let it rock and tip).
+Scene (Table I, the defaults of ``PushSceneParams``; the scene itself is
+``diagrams/push_scene.py``): friction 0.3 (static = dynamic) for all bodies, restitution 0.8, a 55
+x 260 mm uniform box of 270 g (depth 190 mm, a cereal box: Table I is planar, the depth only keeps
+the box from rolling sideways), contact at 90 % of its height at 0.5 m/s. (i) passive: the finger
+rides its soft spring; (ii) reactive: after detection a control force pulls it back. The robot
+stops within 2.5 mm of detection. The box tips when it rotates past its static stability angle
+atan(w/h) = 12 deg; the largest m_eff that does not tip it is found by bisection.
+Restitution and the ground contact: see ``diagrams/push_scene.py``.
 """
 
 import math
 import time
-from dataclasses import dataclass
 
-import numpy as np
-from pydrake.geometry import AddContactMaterial, Box, HalfSpace, ProximityProperties, Sphere
-from pydrake.math import RigidTransform
-from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, MultibodyPlantConfig
-from pydrake.multibody.tree import (
-    FixedOffsetFrame,
-    PdControllerGains,
-    PrismaticJoint,
-    PrismaticSpring,
-    SpatialInertia,
-    UnitInertia,
+from safegrip.diagrams.push_scene import (
+    PushScene,
+    PushSceneParams,
+    calibrate_dissipation,
+    critical_tilt,
+    restitution,
 )
-from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import BasicVector, Context, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import Multiplexer
 
-from safegrip.diagrams.cern_station import add_affine
-
-
-@dataclass
-class TippingParams:
-    """Table I set-up and the robot's behaviour (SI). Sources in the module docstring."""
-
-    friction: float = 0.3  # Table I, static and dynamic, all bodies
-    restitution: float = 0.8  # Table I
-    box_width: float = 0.055  # [m] along the push (Table I)
-    box_height: float = 0.260  # [m] (Table I)
-    box_depth: float = 0.190  # [m] assumption (a cereal box)
-    box_mass: float = 0.270  # [kg] uniform (Table I)
-    contact_height: float = 0.234  # [m] 90 % of the height ("near the top", Table III set 2)
-    speed: float = 0.5  # [m/s] "robot velocities up to 50 cm/s"
-    finger_stiffness: float = 42.0  # [N/m] soft impedance hold (the telescoping spring's 42 N/m)
-    finger_damping: float = 0.5  # [N s/m]
-    detection_latency: float = 0.0  # [s] electrical contact sensor: negligible (section III-A)
-    # [m/s^2] the robot stops within 2.5 mm of detection (assumption). With 5 m/s^2 (25 mm of
-    # travel) the finger spring pushes harder than the ~0.3 N that tips the box: every mass tips.
-    stop_deceleration: float = 50.0
-    reactive_force: float = 16.0  # [N] peak finger force (paper: 16 N at max current)
-    point_stiffness: float = 2.0e4  # [N/m] plastic-on-cardboard contact (assumption)
-    time_step: float = 1.0e-4  # [s] a light finger's contact lasts ~3 ms (converged, see tests)
-    duration: float = 0.8  # [s] simulated after first contact
-
-
-class _Robot(LeafSystem):
-    """Carriage desired state (prescribed motion with a stop after detection) and the finger's
-    reactive force. Parameter vector: [speed, latency, decel, reactive (0/1), force, x0]."""
-
-    def __init__(self, finger_body_index, contact_x: float) -> None:
-        super().__init__()
-        self._finger_x = self.DeclareVectorInputPort("finger_x", 1)  # finger position on the rail
-        self._p = self.DeclareNumericParameter(BasicVector([0.5, 0.0, 5.0, 0.0, 16.0, 0.0]))
-        self._contact_x = contact_x
-        # state: [t_detect (inf until detected)]
-        self._state = self.DeclareDiscreteState([np.inf])
-        self.DeclarePeriodicDiscreteUpdateEvent(1e-4, 0.0, self._detect)
-        self.DeclareVectorOutputPort(
-            "carriage_state", 2, self._carriage, {self.all_sources_ticket()}
-        )
-        self.DeclareVectorOutputPort("finger_force", 1, self._force, {self.all_sources_ticket()})
-
-    def set(self, context: Context, speed, latency, decel, reactive, force, x0) -> None:
-        context.get_mutable_numeric_parameter(self._p).SetFromVector(
-            [speed, latency, decel, float(reactive), force, x0]
-        )
-
-    def _detect(self, context: Context, state) -> None:
-        speed, latency, *_ = context.get_numeric_parameter(self._p).get_value()
-        t_detect = context.get_discrete_state(self._state).get_value()[0]
-        if math.isinf(t_detect) and self._finger_x.Eval(context)[0] >= self._contact_x:
-            state.get_mutable_vector(self._state).SetAtIndex(0, context.get_time() + latency)
-
-    def _carriage(self, context: Context, out: BasicVector) -> None:
-        speed, _, decel, _, _, x0 = context.get_numeric_parameter(self._p).get_value()
-        t, t_d = context.get_time(), context.get_discrete_state(self._state).get_value()[0]
-        if t <= t_d:
-            out.SetFromVector([x0 + speed * t, speed])
-            return
-        dt = min(t - t_d, speed / decel)
-        out.SetFromVector([x0 + speed * t_d + speed * dt - 0.5 * decel * dt * dt,
-                           max(0.0, speed - decel * (t - t_d))])  # fmt: skip
-
-    def _force(self, context: Context, out: BasicVector) -> None:
-        *_, reactive, force, _ = context.get_numeric_parameter(self._p).get_value()
-        t_d = context.get_discrete_state(self._state).get_value()[0]
-        out.SetAtIndex(0, -force if reactive > 0.5 and context.get_time() >= t_d else 0.0)
-
-
-def _material(p: TippingParams, dissipation: float) -> ProximityProperties:
-    props = ProximityProperties()
-    AddContactMaterial(
-        dissipation=dissipation,
-        point_stiffness=p.point_stiffness,
-        friction=CoulombFriction(p.friction, p.friction),
-        properties=props,
-    )
-    return props
-
-
-FINGER_RADIUS = 0.005  # [m]
-BOX_X = 0.05  # [m] the box's centre; the finger starts 5 mm short of contact
-
-
-class TippingScene:
-    """Finger (mass m_eff, soft spring to the carriage) pushing a tall box; built once."""
-
-    def __init__(self, p: TippingParams, dissipation: float) -> None:
-        self.p = p
-        b = DiagramBuilder()
-        plant, _ = AddMultibodyPlant(
-            MultibodyPlantConfig(time_step=p.time_step, contact_model="point",
-                                 discrete_contact_approximation="lagged"), b)  # fmt: skip
-        robot = plant.AddModelInstance("robot")
-        carriage = plant.AddRigidBody(
-            "carriage", robot, SpatialInertia.SolidBoxWithMass(1.0, 0.05, 0.05, 0.05)
-        )
-        # The robot's rail runs at the contact height.
-        rail_frame = plant.AddFrame(FixedOffsetFrame(
-            "rail", plant.world_frame(), RigidTransform([0, 0, p.contact_height])))  # fmt: skip
-        joint = plant.AddJoint(PrismaticJoint(
-            "carriage_x", rail_frame, carriage.body_frame(), [1, 0, 0]))  # fmt: skip
-        plant.AddJointActuator("carriage_x", joint).set_controller_gains(
-            PdControllerGains(p=1e6, d=1e4)
-        )
-        hand = plant.AddModelInstance("finger")
-        self.finger = plant.AddRigidBody(
-            "finger",
-            hand,
-            SpatialInertia(0.05, np.zeros(3), UnitInertia.SolidSphere(FINGER_RADIUS)),
-        )
-        rail = plant.AddJoint(PrismaticJoint(
-            "finger_x", carriage.body_frame(), self.finger.body_frame(), [1, 0, 0]))  # fmt: skip
-        rail.set_default_damping(p.finger_damping)
-        plant.AddForceElement(PrismaticSpring(rail, 0.0, p.finger_stiffness))
-        plant.AddJointActuator("finger_x", rail)
-        material = _material(p, dissipation)
-        plant.RegisterCollisionGeometry(
-            self.finger, RigidTransform(), Sphere(FINGER_RADIUS), "finger", material
-        )
-        box = plant.AddModelInstance("box")
-        w, dep, h = p.box_width, p.box_depth, p.box_height
-        self.box = plant.AddRigidBody(
-            "box", box, SpatialInertia.SolidBoxWithMass(p.box_mass, w, dep, h)
-        )
-        plant.RegisterCollisionGeometry(self.box, RigidTransform(), Box(w, dep, h), "box", material)
-        plant.RegisterVisualGeometry(
-            self.box, RigidTransform(), Box(w, dep, h), "box", [0.8, 0.6, 0.2, 1]
-        )
-        for sx in (-1, 1):
-            for sy in (-1, 1):
-                X = RigidTransform([sx * w / 2, sy * dep / 2, -h / 2])
-                plant.RegisterCollisionGeometry(
-                    self.box, X, Sphere(1e-3), f"foot{sx}{sy}", material
-                )
-        plant.RegisterCollisionGeometry(
-            plant.world_body(), RigidTransform(), HalfSpace(), "ground", material
-        )
-        plant.Finalize()
-        contact_x = BOX_X - w / 2 - FINGER_RADIUS
-        self.robot = b.AddSystem(_Robot(self.finger.index(), contact_x))
-        # Finger x on the rail = carriage q + finger q (the robot reads its own joints).
-        finger_x_total = add_affine(b, "finger_world_x", [[1.0, 1.0]], [0.0])
-        mux = b.AddSystem(Multiplexer([1, 1]))
-        cq = add_affine(b, "carriage_q", [[1.0, 0.0]], [0.0])
-        fq = add_affine(b, "finger_q", [[1.0, 0.0]], [0.0])
-        b.Connect(plant.get_state_output_port(robot), cq.get_input_port())
-        b.Connect(plant.get_state_output_port(hand), fq.get_input_port())
-        b.Connect(cq.get_output_port(), mux.get_input_port(0))
-        b.Connect(fq.get_output_port(), mux.get_input_port(1))
-        b.Connect(mux.get_output_port(), finger_x_total.get_input_port())
-        b.Connect(finger_x_total.get_output_port(), self.robot.GetInputPort("finger_x"))
-        b.Connect(
-            self.robot.GetOutputPort("carriage_state"), plant.get_desired_state_input_port(robot)
-        )
-        b.Connect(self.robot.GetOutputPort("finger_force"), plant.get_actuation_input_port(hand))
-        self.plant = plant
-        self.diagram = b.Build()
-        self.simulator = Simulator(self.diagram)
-        self.contact_x = contact_x
-
-    def max_tilt(self, m_eff: float, reactive: bool, latency: float | None = None) -> float:
-        """Largest tilt of the box [rad] when the finger of mass ``m_eff`` [kg] hits it."""
-        p = self.p
-        ctx = self.simulator.get_mutable_context()
-        self.diagram.SetDefaultContext(ctx)
-        ctx.SetTime(0.0)
-        pc = self.plant.GetMyMutableContextFromRoot(ctx)
-        self.finger.SetMass(pc, m_eff)
-        self.plant.SetFreeBodyPose(
-            pc, self.box, RigidTransform([BOX_X, 0, p.box_height / 2 + 1e-3 - 2e-5])
-        )
-        x0 = self.contact_x - 0.005  # the finger starts 5 mm before contact
-        carriage = self.plant.GetJointByName("carriage_x")
-        carriage.set_translation(pc, x0)
-        carriage.set_translation_rate(pc, p.speed)
-        self.plant.GetJointByName("finger_x").set_translation_rate(pc, 0.0)
-        # The finger rides at the contact height: its frame is the carriage's, lifted.
-        rc = self.robot.GetMyMutableContextFromRoot(ctx)
-        lat = p.detection_latency if latency is None else latency
-        self.robot.set(rc, p.speed, lat, p.stop_deceleration, reactive, p.reactive_force, x0)
-        self.simulator.Initialize()
-        worst = 0.0
-        for t in np.arange(0.005, 0.005 / p.speed + p.duration, 0.005):
-            self.simulator.AdvanceTo(t)
-            R = self.plant.EvalBodyPoseInWorld(pc, self.box).rotation().matrix()
-            worst = max(worst, math.acos(max(-1.0, min(1.0, R[2, 2]))))
-            if worst > critical_tilt(p):
-                break  # past the stability angle: it falls
-        return worst
-
-
-def critical_tilt(p: TippingParams) -> float:
-    """Static stability angle: the centre of mass passes over the bottom edge."""
-    return math.atan2(p.box_width, p.box_height)
-
-
-def restitution(p: TippingParams, dissipation: float, mass: float = 0.09) -> float:
-    """Coefficient of restitution of the finger sphere hitting a fixed wall of the box material
-    at ``p.speed`` with Hunt-Crossley ``dissipation`` [s/m] (a wall test)."""
-    b = DiagramBuilder()
-    plant, _ = AddMultibodyPlant(
-        MultibodyPlantConfig(time_step=p.time_step, contact_model="point",
-                             discrete_contact_approximation="lagged"), b)  # fmt: skip
-    ball = plant.AddRigidBody(
-        "ball", SpatialInertia(mass, np.zeros(3), UnitInertia.SolidSphere(FINGER_RADIUS))
-    )
-    rail = plant.AddJoint(PrismaticJoint("x", plant.world_frame(), ball.body_frame(), [1, 0, 0]))
-    material = _material(p, dissipation)
-    plant.RegisterCollisionGeometry(ball, RigidTransform(), Sphere(FINGER_RADIUS), "b", material)
-    plant.RegisterCollisionGeometry(
-        plant.world_body(), RigidTransform([0.02 + FINGER_RADIUS, 0, 0]), Box(0.04, 0.1, 0.1),
-        "wall", _material(p, dissipation),
-    )  # fmt: skip
-    plant.Finalize()
-    diagram = b.Build()
-    simulator = Simulator(diagram)
-    pc = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
-    rail.set_translation(pc, -0.002)
-    rail.set_translation_rate(pc, p.speed)
-    simulator.AdvanceTo(0.004 / p.speed + 0.01)
-    return -rail.get_translation_rate(pc) / p.speed
-
-
-def calibrate_dissipation(p: TippingParams, iterations: int = 20) -> tuple[float, float]:
-    """(d, e): the Hunt-Crossley dissipation that gives ``p.restitution`` at ``p.speed``."""
-    lo, hi = 0.0, 20.0
-    for _ in range(iterations):
-        mid = 0.5 * (lo + hi)
-        if restitution(p, mid) > p.restitution:
-            lo = mid
-        else:
-            hi = mid
-    d = 0.5 * (lo + hi)
-    return d, restitution(p, d)
+#: Table I's set-up is the push scene's default.
+TippingParams = PushSceneParams
+TippingScene = PushScene
+__all__ = ["TippingParams", "TippingScene", "calibrate_dissipation", "critical_tilt",
+           "restitution", "max_safe_mass", "tipping_study", "tipping_main"]  # fmt: skip
 
 
 def max_safe_mass(
