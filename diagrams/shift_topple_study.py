@@ -143,7 +143,8 @@ def plot_shift_topple(result: dict, path: Path) -> None:
         ax.set_title({"set1_shift": "Set 1: shift > 2 mm (wood)",
                       "set2_topple": "Set 2: topple (rubber mat)"}[set_name])  # fmt: skip
     axes[0].set_ylabel("max. contact speed without failure [mm/s]")
-    axes[0].legend(fontsize=8, title="bars: simulation; black ticks: paper", title_fontsize=7)
+    for ax in axes:
+        ax.legend(fontsize=8, title="bars: simulation; black ticks: paper", title_fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
