@@ -3,6 +3,7 @@
 safegrip analyze effective-mass [--ur5-params current|pre2019] [--json] [--out DIR]
 safegrip study cern-task [--trials N] [--seed S] [--ranges bench|stress] [--quick] [--json]
                          [--out DIR]
+safegrip study impact [--quick] [--json] [--out DIR] [--params YAML]
 safegrip study tipping-mass [--quick] [--json] [--out DIR]
 safegrip study shift-topple [--ur5-params current|pre2019] [--quick] [--json] [--out DIR]
 safegrip calibrate slip-threshold [--trials N] [--seed S] [--quick] [--json] [--out DIR]
@@ -125,6 +126,12 @@ def _study_shift_topple(args: argparse.Namespace) -> int:
     return 0
 
 
+def _study_impact(args: argparse.Namespace) -> int:
+    from safegrip.diagrams import impact_study
+
+    return impact_study.run(args)
+
+
 def _calibrate_force_reference(args: argparse.Namespace) -> int:
     from safegrip.diagrams.force_reference_bench import bench_main
 
@@ -214,6 +221,21 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", metavar="DIR", help=f"output folder (default ./{DEFAULT_OUT}/tipping_mass)"
     )
     tip.set_defaults(func=_study_tipping_mass)
+
+    impact = study_sub.add_parser(
+        "impact",
+        help="peak impact force vs speed for the five grippers of paper 003, Fig. 5",
+        description=(
+            "The UR5 carries each gripper at constant speed into a sensorised peg that breaks "
+            "away at 14 N: EH, EH + 200 g, EH geared, a Robotiq-like gripper, and that gripper "
+            "with wrist F/T contact detection; peak forces, impulse vs effective mass, and the "
+            "reduced (rigid body of m_eff) model."
+        ),
+    )
+    from safegrip.diagrams import impact_study
+
+    impact_study.add_arguments(impact)
+    impact.set_defaults(func=_study_impact)
 
     st = study_sub.add_parser(
         "shift-topple",

@@ -1,0 +1,462 @@
+"""The Fig. 5 impact scene (Exploratory Hand paper 003, section III-A; effective mass eq. 1-5).
+
+A UR5 carries the gripper at constant Cartesian velocity along the hand's closing axis H.x into a
+peg on a force sensor; the gripper is not actuated. Modelled here (SI units, ``ImpactParams``):
+
+* Robot motion controller: a position servo. Joint trajectories come from differential IK
+  (dq/ds = J^+ [0; H.x] integrated offline over the path length s, orientation held) and are
+  tracked by SAP's implicit PD actuators on the six arm joints, with gravity feed-forward. Gains
+  per joint Kp = A_ii w^2, Kd = 2 zeta A_ii w (A = mass matrix at Table II, w = 2 pi
+  ``servo_bandwidth``): the servo keeps pushing after contact until the robot has stopped.
+* Path speed: s' = v until the stop command, then a constant ``stop_deceleration`` to rest.
+  The stop command follows detection: (a)-(d) an electrical contact sensor (the first step with
+  finger-peg contact, + ``contact_latency``), (e) the wrist F/T force along H.x (the reaction at
+  the tool0-palm weld, tared at t = 0) above ``ft_threshold``, + ``ft_latency``.
+* Finger (EH variants): held by a soft impedance, an implicit PD on the closing actuator
+  (``finger_hold_stiffness`` / ``_damping`` about ``finger_q0``); the contact pushes it back open.
+* Robotiq 2F-85-like gripper (d, e): the EH model without the telescoping joint, its closing
+  joint locked (non-backdrivable), and a body welded to the palm that brings the gripper to
+  ``robotiq_mass`` (0.925 kg, the 2F-85 datasheet mass).
+* Peg and sensor: a sphere on a prismatic joint along H.x, mounted by an implicit PD "spring"
+  (``mount_stiffness``, ``mount_damping``) whose effort limit ``breakaway_force`` (14 N) is the
+  breakaway: above it the peg slides off its seat and the sensor reads the saturated 14 N.
+  The measured force is that mount force; the contact force comes from the contact results.
+* Contact: point contact, ``lagged`` SAP approximation, Hunt-Crossley ``dissipation``.
+
+``diagrams.impact_study.ReducedScene`` is the reduced model the paper cites (section II-A), built
+on ``SceneBase``: a sphere of mass m_eff on a prismatic joint, same servo, peg, detection, stop.
+"""
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.yaml import yaml_load_typed
+from pydrake.geometry import (
+    AddContactMaterial,
+    CollisionFilterDeclaration,
+    GeometrySet,
+    ProximityProperties,
+    Sphere,
+)
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, MultibodyPlantConfig
+from pydrake.multibody.tree import (
+    FixedOffsetFrame,
+    JacobianWrtVariable,
+    PdControllerGains,
+    PrismaticJoint,
+    SpatialInertia,
+    UnitInertia,
+)
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import BasicVector, DiagramBuilder, EventStatus, LeafSystem
+from pydrake.systems.primitives import ConstantVectorSource
+
+from safegrip.models import load_arm_with_hand
+from safegrip.models.exploratory_hand import CLOSING_JOINT
+from safegrip.systems.effective_mass import effective_mass, inverse_task_inertia
+
+
+@dataclass
+class ImpactParams:
+    """Scene parameters (SI). Sources: paper 003 section III-A unless marked assumption."""
+
+    time_step: float = 1.0e-4  # [s] a light finger's contact lasts ~3 ms (issue 4 prototype)
+    ur5_parameters: str = "pre2019"  # the URDF the paper's eq. 1-5 numbers match (m_x(c) ~ 2 kg)
+    finger_q0: float = 0.045  # [m] finger at mid stroke, free to be pushed open (assumption)
+    finger_hold_stiffness: float = 50.0  # [N/m] soft impedance hold (assumption, "probing")
+    finger_hold_damping: float = 1.0  # [N s/m] (assumption)
+    servo_bandwidth: float = 20.0  # [Hz] UR5 position servo closed-loop bandwidth (assumption)
+    servo_damping_ratio: float = 1.0  # zeta of the servo (assumption)
+    stop_deceleration: float = 10.0  # [m/s^2] after the stop command (assumption)
+    contact_latency: float = 0.0  # [s] electrical contact sensor: negligible (paper)
+    ft_threshold: float = 0.5  # [N] wrist F/T detection threshold (paper, case e)
+    ft_latency: float = 0.030  # [s] Modbus communication latency (paper: "near 30 ms")
+    gap: float = 0.001  # [m] finger-to-peg distance at t = 0 (the robot is already at speed)
+    settle_time: float = 0.03  # [s] simulated after the robot has stopped
+    impulse_window: float = 0.05  # [s] longest first-contact episode the impulse integrates
+    peg_mass: float = 0.02  # [kg] aluminium peg (assumption)
+    peg_radius: float = 0.005  # [m] the peg's spherical contact tip (assumption)
+    mount_stiffness: float = 2.0e5  # [N/m] peg + F/T sensor mount (assumption)
+    mount_damping: float = 10.0  # [N s/m] (assumption, zeta ~ 0.08)
+    breakaway_force: float = 14.0  # [N] the peg separates from the sensor above it (paper)
+    point_stiffness: float = 1.0e5  # [N/m] per geometry; Drake combines two in series (assumption)
+    dissipation: float = 0.5  # [s/m] Hunt-Crossley; e ~ 0.8 at 0.5 m/s (issue 4 prototype)
+    friction: float = 0.3  # Coulomb friction, finger on peg (assumption)
+    robotiq_mass: float = 0.925  # [kg] Robotiq 2F-85 datasheet mass, fingers non-backdrivable
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> "ImpactParams":
+        """Loads from YAML; an unknown field raises an error that names it."""
+        return yaml_load_typed(schema=cls, filename=str(path))
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One Fig. 5 case: the hand build and how contact is detected."""
+
+    key: str
+    label: str
+    hand: str  # "eh", "eh_added_mass", "eh_geared" or "robotiq"
+    detection: str  # "contact" (electrical contact sensor) or "ft" (wrist F/T threshold)
+
+
+CONDITIONS: dict[str, Condition] = {
+    c.key: c
+    for c in (
+        Condition("a", "EH as designed", "eh", "contact"),
+        Condition("b", "EH + 200 g finger mass", "eh_added_mass", "contact"),
+        Condition("c", "EH geared 26:1", "eh_geared", "contact"),
+        Condition("d", "Robotiq-like (0.925 kg, locked)", "robotiq", "contact"),
+        Condition("e", "Robotiq-like, wrist F/T detection", "robotiq", "ft"),
+    )
+}
+
+
+class ApproachController(LeafSystem):
+    """The robot's motion command: desired joint state along a precomputed path q(s).
+
+    Input ports: ``contact_results`` (abstract), ``reaction_forces`` (abstract, optional use).
+    Output port: ``desired_state`` (2n: q_d [rad or m], v_d). Numeric parameter
+    [v (m/s), latency (s), deceleration (m/s^2), mode (0 contact sensor / 1 F/T), threshold (N)].
+    Discrete state [t_stop (inf until detection), F/T tare (N), tared (0/1)], updated every step.
+    """
+
+    def __init__(self, s_grid, q_table, dt, contact_model, reaction_model, weld_index=None):
+        super().__init__()
+        self._ds = float(s_grid[1] - s_grid[0])
+        self._q = np.asarray(q_table, float)
+        self._dq = np.diff(self._q, axis=0) / self._ds
+        self._weld = weld_index
+        n = self._q.shape[1]
+        self._contacts = self.DeclareAbstractInputPort("contact_results", contact_model)
+        self._reactions = self.DeclareAbstractInputPort("reaction_forces", reaction_model)
+        self._p = self.DeclareNumericParameter(BasicVector([0.1, 0.0, 10.0, 0.0, 0.5]))
+        self._x = self.DeclareDiscreteState([np.inf, 0.0, 0.0])
+        self.DeclarePeriodicDiscreteUpdateEvent(dt, 0.0, self._detect)
+        self.DeclareVectorOutputPort(
+            "desired_state",
+            2 * n,
+            self._desired,
+            {self.time_ticket(), self.all_state_ticket(), self.all_parameters_ticket()},
+        )
+        self.wrist_force_x = 0.0  # last F/T reading (tared), for logging
+
+    def configure(self, context, speed, latency, decel, mode, threshold) -> None:
+        context.get_mutable_numeric_parameter(self._p).SetFromVector(
+            [speed, latency, decel, mode, threshold]
+        )
+
+    def _detect(self, context, state) -> None:
+        _, latency, _, mode, threshold = context.get_numeric_parameter(self._p).get_value()
+        t_stop, tare, tared = context.get_discrete_state(self._x).get_value()
+        if not math.isinf(t_stop):
+            return
+        x = state.get_mutable_vector(self._x)
+        if mode < 0.5:
+            if self._contacts.Eval(context).num_point_pair_contacts() > 0:
+                x.SetAtIndex(0, context.get_time() + latency)
+            return
+        f = self._reactions.Eval(context)[self._weld].translational()[0]  # along H.x (palm frame)
+        if tared < 0.5:
+            x.SetAtIndex(1, f)
+            x.SetAtIndex(2, 1.0)
+            return
+        self.wrist_force_x = f - tare
+        if abs(f - tare) > threshold:
+            x.SetAtIndex(0, context.get_time() + latency)
+
+    def path(self, context) -> tuple[float, float]:
+        """(s [m], s' [m/s]) at the context's time."""
+        v, _, a, _, _ = context.get_numeric_parameter(self._p).get_value()
+        t, t_stop = context.get_time(), context.get_discrete_state(self._x).get_value()[0]
+        if t <= t_stop:
+            return v * t, v
+        dt = min(t - t_stop, v / a)
+        return v * t_stop + v * dt - 0.5 * a * dt * dt, max(0.0, v - a * (t - t_stop))
+
+    def t_stop(self, context) -> float:
+        return float(context.get_discrete_state(self._x).get_value()[0])
+
+    def _desired(self, context, out) -> None:
+        s, sdot = self.path(context)
+        k = min(max(int(s / self._ds), 0), len(self._dq) - 1)
+        w = s / self._ds - k
+        dq = self._dq[k]
+        out.SetFromVector(np.concatenate([self._q[k] + w * self._ds * dq, sdot * dq]))
+
+
+def plant_config(p: ImpactParams) -> MultibodyPlantConfig:
+    """Point contact, SAP ``lagged``, unsampled outputs (a reset context sees no stale contact)."""
+    return MultibodyPlantConfig(time_step=p.time_step, contact_model="point",
+                                discrete_contact_approximation="lagged",
+                                use_sampled_output_ports=False)  # fmt: skip
+
+
+def material(p: ImpactParams) -> ProximityProperties:
+    props = ProximityProperties()
+    AddContactMaterial(
+        dissipation=p.dissipation,
+        point_stiffness=p.point_stiffness,
+        friction=CoulombFriction(p.friction, p.friction),
+        properties=props,
+    )
+    return props
+
+
+class SceneBase:
+    """Shared: the peg on its breakaway sensor mount, the controller, the simulator, a trial."""
+
+    def _add_peg(self, plant, p: ImpactParams, X_WP: RigidTransform) -> None:
+        peg = plant.AddModelInstance("peg")
+        self.peg_body = plant.AddRigidBody(
+            "peg", peg, SpatialInertia(p.peg_mass, np.zeros(3), UnitInertia.SolidSphere(0.005))
+        )
+        frame = plant.AddFrame(FixedOffsetFrame("peg_seat", plant.world_frame(), X_WP))
+        joint = plant.AddJoint(
+            PrismaticJoint("peg_x", frame, self.peg_body.body_frame(), [1, 0, 0], -0.02, 0.02)
+        )
+        act = plant.AddJointActuator("peg_mount", joint, effort_limit=p.breakaway_force)
+        act.set_controller_gains(PdControllerGains(p=p.mount_stiffness, d=p.mount_damping))
+        self.peg_geometry = plant.RegisterCollisionGeometry(
+            self.peg_body, RigidTransform(), Sphere(p.peg_radius), "peg", material(p)
+        )
+        self.peg_joint, self.peg = joint, peg
+
+    def _finish(self, b: DiagramBuilder, plant, scene_graph, arm_instance, s_grid, q_table, ff):
+        """Wires the controller, the constant ports, builds the diagram and its simulator."""
+        dt = self.p.time_step
+        weld = getattr(self, "weld_index", None)
+        ctrl = b.AddSystem(
+            ApproachController(
+                s_grid,
+                q_table,
+                dt,
+                plant.get_contact_results_output_port().Allocate(),
+                plant.get_reaction_forces_output_port().Allocate(),
+                weld,
+            )
+        )
+        b.Connect(plant.get_contact_results_output_port(), ctrl.get_input_port(0))
+        b.Connect(plant.get_reaction_forces_output_port(), ctrl.get_input_port(1))
+        b.Connect(ctrl.get_output_port(), plant.get_desired_state_input_port(arm_instance))
+        b.Connect(
+            b.AddSystem(ConstantVectorSource(ff)).get_output_port(),
+            plant.get_actuation_input_port(arm_instance),
+        )
+        for inst, desired in self._constant_ports:
+            nu = plant.num_actuated_dofs(inst)
+            b.Connect(
+                b.AddSystem(ConstantVectorSource(desired)).get_output_port(),
+                plant.get_desired_state_input_port(inst),
+            )
+            b.Connect(
+                b.AddSystem(ConstantVectorSource(np.zeros(nu))).get_output_port(),
+                plant.get_actuation_input_port(inst),
+            )
+        self.plant, self.controller = plant, ctrl
+        self.diagram = b.Build()
+        self.simulator = Simulator(self.diagram)
+        self._log: list = []
+        self.simulator.set_monitor(self._monitor)
+
+    def _monitor(self, root_context):
+        pc = self.plant.GetMyContextFromRoot(root_context)
+        results = self.plant.get_contact_results_output_port().Eval(pc)
+        f = 0.0
+        for i in range(results.num_point_pair_contacts()):
+            f += abs(float(results.point_pair_contact_info(i).contact_force() @ self.axis_W))
+        sensor = -self.plant.get_net_actuation_output_port(self.peg).Eval(pc)[0]
+        self._log.append((root_context.get_time(), f, sensor))
+        return EventStatus.Succeeded()
+
+    def _reset(self, speed: float) -> tuple:
+        ctx = self.simulator.get_mutable_context()
+        self.diagram.SetDefaultContext(ctx)
+        ctx.SetTime(0.0)
+        pc = self.plant.GetMyMutableContextFromRoot(ctx)
+        self.plant.SetPositions(pc, self.q0)
+        v0 = np.zeros(self.plant.num_velocities())
+        v0[: len(self.dq0)] = speed * self.dq0
+        self.plant.SetVelocities(pc, v0)
+        return ctx, pc
+
+    def run(self, speed: float, detection: str = "contact") -> dict:
+        """One approach at ``speed`` [m/s]; returns peak forces, impulse and timing."""
+        if not speed > 0:
+            raise ValueError(f"speed must be > 0 m/s, got {speed}")
+        if detection not in ("contact", "ft"):
+            raise ValueError(f"detection must be 'contact' or 'ft', not {detection!r}")
+        p = self.p
+        ctx, pc = self._reset(speed)
+        for joint in self.locked_joints:
+            joint.Lock(pc)
+        mode = 1.0 if detection == "ft" else 0.0
+        latency = p.ft_latency if detection == "ft" else p.contact_latency
+        cc = self.controller.GetMyMutableContextFromRoot(ctx)
+        self.controller.configure(cc, speed, latency, p.stop_deceleration, mode, p.ft_threshold)
+        self._log = []
+        self.simulator.Initialize()
+        t_touch = p.gap / speed
+        t_end = t_touch + latency + speed / p.stop_deceleration + p.settle_time
+        t_end = max(t_end, t_touch + p.impulse_window + 0.005)
+        self.simulator.AdvanceTo(t_end + 0.2 if detection == "ft" else t_end)
+        t_stop = self.controller.t_stop(cc)
+        if math.isinf(t_stop):
+            raise RuntimeError(f"no contact detected at {speed} m/s ({detection})")
+        log = np.array(self._log)
+        return summarize(log, t_stop, p.impulse_window)
+
+
+def summarize(log: np.ndarray, t_stop: float, window: float) -> dict:
+    """Peaks and the first contact episode's impulse from a (time, contact force, sensor) log.
+
+    The impulse integrates the contact force from the first touch to the first separation (the
+    contact sensor's episode), at most ``window`` [s]: a servo that keeps pressing after the
+    impact would otherwise make it grow with the recording length."""
+    t, f, sensor = log[:, 0], log[:, 1], log[:, 2]
+    touching = np.flatnonzero(f > 0)
+    i0 = touching[0]
+    gaps = np.flatnonzero(f[i0:] <= 0)
+    i1 = i0 + (gaps[0] if gaps.size else len(f) - i0)
+    i1 = min(i1, max(i0 + 1, int(np.searchsorted(t, t[i0] + window))))
+    dt = np.diff(t, prepend=t[0])
+    return {
+        "peak_force_N": float(sensor.max()),
+        "peak_contact_force_N": float(f.max()),
+        "impulse_Ns": float(np.sum(f[i0:i1] * dt[i0:i1])),
+        "first_contact_s": float(t[i0]),
+        "episode_s": float(t[i1 - 1] - t[i0]),
+        "stop_command_s": float(t_stop),
+        "sim_time_s": float(t[-1]),
+    }
+
+
+class ImpactScene(SceneBase):
+    """The full model for one hand build ("eh", "eh_added_mass", "eh_geared", "robotiq")."""
+
+    def __init__(self, hand: str, p: ImpactParams | None = None) -> None:
+        p = p or ImpactParams()
+        self.p, self.hand = p, hand
+        robotiq = hand == "robotiq"
+        b = DiagramBuilder()
+        plant, scene_graph = AddMultibodyPlant(plant_config(p), b)
+        system = load_arm_with_hand(plant, "eh_1dof" if robotiq else hand, p.ur5_parameters)
+        palm = plant.GetBodyByName("eh_palm", system.hand)
+        if robotiq:
+            own = sum(plant.get_body(i).default_mass() for i in plant.GetBodyIndices(system.hand))
+            extra = p.robotiq_mass - own
+            if extra <= 0:
+                raise ValueError(f"robotiq_mass {p.robotiq_mass} kg <= the hand's {own:.3f} kg")
+            body = plant.AddRigidBody(
+                "robotiq_ballast",
+                system.hand,
+                SpatialInertia.SolidBoxWithMass(extra, 0.08, 0.06, 0.05),
+            )
+            plant.WeldFrames(palm.body_frame(), body.body_frame(), RigidTransform([0, 0.03, 0]))
+        finger = plant.GetJointByName(CLOSING_JOINT, system.hand)
+        plant.GetJointActuatorByName(CLOSING_JOINT, system.hand).set_controller_gains(
+            PdControllerGains(p=p.finger_hold_stiffness, d=p.finger_hold_damping)
+        )
+        finger.set_default_translation(p.finger_q0)
+        # Placement at Table II (before Finalize, from a scratch plant of the same arm + hand).
+        X_WC, axis = _contact_pose(hand, p)
+        self.axis_W = axis
+        X_WP = RigidTransform(X_WC.rotation(), X_WC.translation() + (p.gap + p.peg_radius) * axis)
+        self._add_peg(plant, p, X_WP)
+        plant.Finalize()
+        _filter_all_but_finger_peg(plant, scene_graph, system, self.peg_body)
+        self.system, self.locked_joints = system, [finger] if robotiq else []
+        self.weld_index = next(
+            int(j.index())
+            for j in (plant.get_joint(i) for i in plant.GetJointIndices())
+            if j.child_body().index() == palm.index()
+        )
+        ctx = plant.CreateDefaultContext()
+        self.q0 = system.table_ii_positions()
+        self.q0[finger.position_start()] = p.finger_q0
+        plant.SetPositions(ctx, self.q0)
+        s_grid, q_table = _ik_path(plant, ctx, system, axis, s_max=0.05, ds=2e-4)
+        self.dq0 = (q_table[1] - q_table[0]) / (s_grid[1] - s_grid[0])
+        A = plant.CalcMassMatrix(ctx)[:6, :6]
+        w = 2 * np.pi * p.servo_bandwidth
+        for i, act in enumerate(plant.GetJointActuatorIndices(system.arm)):
+            plant.get_joint_actuator(act).set_controller_gains(
+                PdControllerGains(p=A[i, i] * w * w, d=2 * p.servo_damping_ratio * A[i, i] * w)
+            )
+        ff = -plant.CalcGravityGeneralizedForces(ctx)[:6]
+        hand_desired = np.array([p.finger_q0, 0.0])
+        self._constant_ports = [(system.hand, hand_desired), (self.peg, np.zeros(2))]
+        self.m_eff = scene_effective_mass(plant, ctx, system, axis, lock=robotiq)
+        self._finish(b, plant, scene_graph, system.arm, s_grid, q_table, ff)
+
+
+def _contact_pose(hand: str, p: ImpactParams) -> tuple[RigidTransform, np.ndarray]:
+    """Pose of the finger's contact frame and H.x in world at Table II (finger at finger_q0)."""
+    from pydrake.multibody.plant import MultibodyPlant
+
+    plant = MultibodyPlant(0.0)
+    system = load_arm_with_hand(plant, "eh_1dof" if hand == "robotiq" else hand, p.ur5_parameters)
+    plant.Finalize()
+    ctx = plant.CreateDefaultContext()
+    plant.SetPositions(ctx, system.table_ii_positions())
+    plant.GetJointByName(CLOSING_JOINT, system.hand).set_translation(ctx, p.finger_q0)
+    return system.contact_frame.CalcPoseInWorld(ctx), system.hand_axes_in_world(ctx)[:, 0]
+
+
+def _filter_all_but_finger_peg(plant, scene_graph, system, peg_body) -> None:
+    """Only the finger and the peg may collide (the UR5 URDF has no collision geometry)."""
+    finger = plant.GetBodyByName("eh_telescoping_link", system.hand)
+    others = [
+        plant.get_body(i)
+        for inst in (system.arm, system.hand)
+        for i in plant.GetBodyIndices(inst)
+        if i != finger.index()
+    ]
+    peg = GeometrySet(plant.GetCollisionGeometriesForBody(peg_body))
+    rest = GeometrySet()
+    for body in others:
+        rest.Add(plant.GetCollisionGeometriesForBody(body))
+    scene_graph.collision_filter_manager().Apply(
+        CollisionFilterDeclaration().ExcludeBetween(peg, rest)
+    )
+
+
+def _ik_path(plant, ctx, system, axis, s_max: float, ds: float):
+    """q(s) of the arm for the contact point moving s along ``axis`` at fixed orientation
+    (differential IK, midpoint rule); returns (s grid, q table of the 6 arm joints)."""
+    ctx = ctx.Clone()
+    frame = system.contact_frame
+    twist = np.concatenate([np.zeros(3), axis])
+
+    def dqds(q):
+        plant.SetPositions(ctx, system.arm, q)
+        J = plant.CalcJacobianSpatialVelocity(
+            ctx, JacobianWrtVariable.kV, frame, np.zeros(3), plant.world_frame(),
+            plant.world_frame(),
+        )[:, :6]  # fmt: skip
+        return np.linalg.solve(J, twist)
+
+    s = np.arange(0.0, s_max + ds, ds)
+    q = np.zeros((len(s), 6))
+    q[0] = plant.GetPositions(ctx, system.arm)
+    for k in range(1, len(s)):
+        q[k] = q[k - 1] + ds * dqds(q[k - 1] + 0.5 * ds * dqds(q[k - 1]))
+    return s, q
+
+
+def scene_effective_mass(plant, ctx, system, axis, lock: bool) -> float:
+    """m_eff along ``axis`` at the finger contact (eq. 1-2); a locked finger joint is removed."""
+    A = plant.CalcMassMatrix(ctx)
+    J = plant.CalcJacobianTranslationalVelocity(
+        ctx, JacobianWrtVariable.kV, system.contact_frame, np.zeros(3), plant.world_frame(),
+        plant.world_frame(),
+    )  # fmt: skip
+    n_robot = sum(plant.num_velocities(i) for i in (system.arm, system.hand))
+    keep = list(range(n_robot))
+    if lock:
+        keep.remove(plant.GetJointByName(CLOSING_JOINT, system.hand).velocity_start())
+    lam = inverse_task_inertia(A[np.ix_(keep, keep)], J[:, keep])
+    return effective_mass(lam, axis)
