@@ -215,6 +215,9 @@ def build_parser() -> argparse.ArgumentParser:
             "the finger pulled away after contact (over detection latency)."
         ),
     )
+    tip.add_argument(
+        "--seed", type=int, default=0, help="accepted for uniformity: the study is deterministic"
+    )
     tip.add_argument("--quick", action="store_true", help="two latencies, coarse bisection")
     tip.add_argument("--json", action="store_true", help="print the headline numbers as JSON")
     tip.add_argument(
@@ -248,6 +251,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     st.add_argument("--ur5-params", choices=("current", "pre2019"), default="current",
                     help="UR5 parameters behind the conditions' effective masses")  # fmt: skip
+    st.add_argument(
+        "--seed", type=int, default=0, help="accepted for uniformity: the study is deterministic"
+    )
     st.add_argument("--quick", action="store_true", help="two objects, coarse bisection")
     st.add_argument("--json", action="store_true", help="print the headline numbers as JSON")
     st.add_argument(

@@ -85,3 +85,21 @@ def test_force_reference_bench_measures_a_grip(tmp_path) -> None:
     assert len(forces) == 2  # one plug, one unplug
     # The sleeve holds with 1.2-2 N, silicone on plastic mu ~0.6: a grip of a few newtons.
     assert all(0.5 < f < 10.0 for f in forces)
+
+
+@pytest.mark.parametrize(
+    "study,files,keys",
+    [
+        ("tipping-mass", ["tipping_mass.json", "tipping_mass.png"], {"passive_kg", "reactive_kg"}),
+        ("shift-topple", ["shift_topple.json", "shift_topple.png"], {"results", "m_eff_kg"}),
+        ("impact", ["impact.json", "impact.png", "impact_forces.csv"], {"peak_force_N"}),
+    ],
+)
+def test_exploratory_hand_studies_quick(tmp_path, study, files, keys) -> None:
+    out = tmp_path / study
+    result = _safegrip("study", study, "--quick", "--json", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    data = json.loads(result.stdout)
+    assert keys <= set(data) and data["quick"] is True
+    for name in files:
+        assert (out / name).stat().st_size > 0
