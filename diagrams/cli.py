@@ -5,6 +5,7 @@ safegrip study cern-task [--trials N] [--seed S] [--ranges bench|stress] [--quic
                          [--out DIR]
 safegrip study impact [--quick] [--json] [--out DIR] [--params YAML]
 safegrip study tipping-mass [--quick] [--json] [--out DIR]
+safegrip study grasp-primitive [--seed S] [--quick] [--json] [--out DIR]
 safegrip study shift-topple [--ur5-params current|pre2019] [--quick] [--json] [--out DIR]
 safegrip calibrate slip-threshold [--trials N] [--seed S] [--quick] [--json] [--out DIR]
 safegrip calibrate force-reference [--repetitions N] [--json] [--out DIR]
@@ -132,6 +133,26 @@ def _study_impact(args: argparse.Namespace) -> int:
     return impact_study.run(args)
 
 
+def _study_grasp_primitive(args: argparse.Namespace) -> int:
+    from safegrip.diagrams.grasp_primitive_study import grasp_main
+
+    out_dir = Path(args.out) if args.out else DEFAULT_OUT / "grasp_primitive"
+    r = grasp_main(out_dir, args.quick, args.seed, progress=not args.json)
+    rows = [f"Contact-first grasp of a 141 g spice bottle, {r['runs']} runs (seed {r['seed']})"]
+    rows += [f"placement {k:<12} success {100 * v['success_rate']:5.1f} %"
+             + (f"  ({'; '.join(v['failures'])})" if v["failures"] else "")
+             for k, v in r["placements"].items()]  # fmt: skip
+    shift, t = r["mean_shift_mm"], r["mean_contact_to_grasp_s"]
+    rows.append(
+        f"mean object shift {shift:.2f} mm (paper 0.83); contact to grasp {t:.2f} s (paper 1.74)"
+        if shift is not None
+        else "no successful grasp"
+    )
+    rows.append(f"wall time {r['wall_time_s']:.0f} s")
+    _print_result(args, r, "\n".join(rows), [out_dir / "grasp_primitive.json"])
+    return 0
+
+
 def _calibrate_force_reference(args: argparse.Namespace) -> int:
     from safegrip.diagrams.force_reference_bench import bench_main
 
@@ -239,6 +260,24 @@ def build_parser() -> argparse.ArgumentParser:
 
     impact_study.add_arguments(impact)
     impact.set_defaults(func=_study_impact)
+
+    gp = study_sub.add_parser(
+        "grasp-primitive",
+        help="the contact-first grasp of a spice bottle placed on a grid (paper 003, III-C)",
+        description=(
+            "The Exploratory Hand on a planar gantry approaches a 141 g spice bottle until the "
+            "finger is displaced, puts the rigid thumb at the contact point and closes the "
+            "finger; 3 x 3 placements 2 cm apart, 5 runs each. Success per placement, the "
+            "bottle's shift and the time from contact to grasp."
+        ),
+    )
+    gp.add_argument("--seed", type=int, default=0, help="seed of the placement errors")
+    gp.add_argument("--quick", action="store_true", help="the centre placement, 2 runs")
+    gp.add_argument("--json", action="store_true", help="print the headline numbers as JSON")
+    gp.add_argument(
+        "--out", metavar="DIR", help=f"output folder (default ./{DEFAULT_OUT}/grasp_primitive)"
+    )
+    gp.set_defaults(func=_study_grasp_primitive)
 
     st = study_sub.add_parser(
         "shift-topple",

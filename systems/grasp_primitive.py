@@ -11,13 +11,15 @@ exploratory finger is commanded to close rapidly and exert a desired grasp force
 Geometry, in the hand's plane (the hand frame H of ``models.arm_with_hand``: x = closing, y =
 telescoping / approach), world-fixed plane coordinates (X, Y) with the hand translating only:
 
-* the finger's back face is at X_hand + x_finger - half_thickness; the thumb's inner face at
-  X_hand + thumb_x (the finger closes along +x towards the thumb);
+* the finger's back face is at X_hand + finger_offset + x_finger - half_thickness; the thumb's
+  inner face at X_hand + thumb_x (the finger closes along +x towards the thumb);
 * APPROACH: the hand moves along -x at ``approach_speed``; the finger is held at ``open_position``
   with ``probe_stiffness``; contact = the finger pushed (towards +x) past ``contact_threshold``;
 * the contact point P is the finger's back face at contact;
-* REPOSITION: retract along -y by ``clearance``, shift along x until the thumb's face is at P.X,
-  advance back along +y (the finger passes the object on its far side);
+* REPOSITION: retract along -y by ``clearance``, shift along x until the thumb's face is
+  ``thumb_gap`` beyond P.X, advance back along +y (the finger passes the object on its far side),
+  then move along -x until the thumb's face is at P.X (the thumb arrives at the contact point
+  from outside: sliding it along the object while advancing dragged the object);
 * CLOSE: the finger is driven closed with ``grasp_stiffness`` and a feed-forward of
   ``grasp_force`` until the measured finger force reaches ``grasp_force`` -> GRASPED;
 * FAILED with a reason: no contact within ``max_approach`` (missed), the finger reached the end of
@@ -31,10 +33,10 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
-IDLE, APPROACH, REPOSITION_RETRACT, REPOSITION_SHIFT, REPOSITION_ADVANCE, CLOSE, GRASPED, FAILED = (
-    range(8)
-)
-PHASE_NAMES = ("idle", "approach", "retract", "shift", "advance", "close", "grasped", "failed")
+(IDLE, APPROACH, REPOSITION_RETRACT, REPOSITION_SHIFT, REPOSITION_ADVANCE, REPOSITION_TOUCH, CLOSE,
+ GRASPED, FAILED) = range(9)  # fmt: skip
+PHASE_NAMES = ("idle", "approach", "retract", "shift", "advance", "touch", "close", "grasped",
+               "failed")  # fmt: skip
 NO_FAILURE, MISSED, NOTHING_BETWEEN, TIMEOUT = range(4)
 FAILURE_NAMES = ("none", "no contact within the approach distance",
                  "finger closed without meeting the object", "phase timed out")  # fmt: skip
@@ -51,8 +53,10 @@ class GraspPrimitiveParams:
     probe_stiffness: float = 50.0  # [N/m] low stiffness hold while probing
     contact_threshold: float = 0.002  # [m] finger displacement that counts as contact
     finger_half_thickness: float = 0.005  # [m] (models/exploratory_hand_description)
-    thumb_x: float = 0.095  # [m] thumb inner face minus the open finger's centre, along x
+    finger_offset: float = 0.0  # [m] the open finger's centre relative to the hand position, x
+    thumb_x: float = 0.095  # [m] the thumb's inner face relative to the hand position, x
     clearance: float = 0.13  # [m] retract along -y: the finger's length plus margin
+    thumb_gap: float = 0.005  # [m] the thumb advances this far outside the contact point
     move_speed: float = 0.1  # [m/s] repositioning speed
     position_tolerance: float = 5e-4  # [m]
     grasp_stiffness: float = 2000.0  # [N/m] when closing
@@ -63,7 +67,9 @@ class GraspPrimitiveParams:
 
     def validate(self) -> None:
         for name, value in vars(self).items():
-            if not np.isfinite(value) or (value <= 0 and name not in ("open_position",)):
+            if not np.isfinite(value) or (
+                value <= 0 and name not in ("open_position", "finger_offset")
+            ):
                 raise ValueError(f"GraspPrimitiveParams.{name} must be finite and > 0, got {value}")
 
 
@@ -105,16 +111,18 @@ class GraspPrimitiveCore:
         elif phase == APPROACH:
             if finger_x - p.open_position > p.contact_threshold:
                 # The finger's back face, where it touched (it has been pushed by finger_x).
-                s[S_PX] = hand[0] + finger_x - p.finger_half_thickness
+                s[S_PX] = hand[0] + p.finger_offset + finger_x - p.finger_half_thickness
                 s[S_PY] = hand[1]
                 go(REPOSITION_RETRACT, (hand[0], hand[1] - p.clearance))
             elif at_target:
                 go(FAILED, failure=MISSED)
         elif phase == REPOSITION_RETRACT and at_target:
-            go(REPOSITION_SHIFT, (s[S_PX] - p.thumb_x, s[S_TY]))
+            go(REPOSITION_SHIFT, (s[S_PX] - p.thumb_x + p.thumb_gap, s[S_TY]))
         elif phase == REPOSITION_SHIFT and at_target:
             go(REPOSITION_ADVANCE, (s[S_TX], s[S_PY]))
         elif phase == REPOSITION_ADVANCE and at_target:
+            go(REPOSITION_TOUCH, (s[S_TX] - p.thumb_gap, s[S_TY]))
+        elif phase == REPOSITION_TOUCH and at_target:
             go(CLOSE)
         elif phase == CLOSE:
             if finger_force >= p.grasp_force:
@@ -167,13 +175,19 @@ class GraspPrimitive(LeafSystem):
         self._force = self.DeclareVectorInputPort("finger_force", 1)
         self._state = self.DeclareDiscreteState(GraspPrimitiveCore.initial_state())
         self.DeclarePeriodicDiscreteUpdateEvent(self.core.p.period, 0.0, self._update)
-        layout = (("hand_target", 0, 2), ("hand_velocity", 2, 2), ("finger_setpoint", 4, 1),
-                  ("finger_stiffness", 5, 1), ("finger_feedforward", 6, 1))  # fmt: skip
-        for name, start, size in layout:
+        # The hand's set points follow the measured hand (a ramp); the finger's depend on the
+        # phase only, so they are not feedthrough (no algebraic loop through the finger force).
+        hand_deps = {self.xd_ticket(), self._hand.ticket()}
+        layout = (("hand_target", 0, 2, hand_deps), ("hand_velocity", 2, 2, hand_deps),
+                  ("finger_setpoint", 4, 1, {self.xd_ticket()}),
+                  ("finger_stiffness", 5, 1, {self.xd_ticket()}),
+                  ("finger_feedforward", 6, 1, {self.xd_ticket()}))  # fmt: skip
+        for name, first, size, deps in layout:
             self.DeclareVectorOutputPort(
                 name,
                 size,
-                lambda c, o, a=start, n=size: o.SetFromVector(self._commands(c)[a : a + n]),
+                lambda c, o, a=first, n=size: o.SetFromVector(self._commands(c)[a : a + n]),
+                deps,
             )
         self.DeclareVectorOutputPort("phase", 1, lambda c, o: o.SetAtIndex(0, self._s(c)[S_PHASE]),
                                      {self.xd_ticket()})  # fmt: skip

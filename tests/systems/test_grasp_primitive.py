@@ -105,3 +105,25 @@ def test_leaf_system_follows_the_core() -> None:
     velocity = system.GetOutputPort("hand_velocity").Eval(context)
     assert velocity == pytest.approx([-GraspPrimitiveParams().approach_speed, 0.0])
     assert system.GetOutputPort("finger_stiffness").Eval(context)[0] == 50.0
+
+
+def test_drake_scene_grasps_the_bottle_with_little_shift() -> None:
+    """The Drake experiment of III-C at the expected location: grasped, the bottle barely moved
+    (the thumb arrives from outside the contact point; the paper measured 0.83 mm)."""
+    from safegrip.diagrams.grasp_primitive_study import (
+        BOTTLE_RADIUS,
+        EXPECTED,
+        FINGER_OFFSET,
+        THUMB_X,
+        GraspScene,
+        GraspStudyParams,
+    )
+
+    primitive = GraspPrimitiveParams(finger_offset=FINGER_OFFSET, thumb_x=THUMB_X, move_speed=0.2)
+    scene = GraspScene(GraspStudyParams(), primitive)
+    start = np.array([EXPECTED[0] + BOTTLE_RADIUS + 0.04 - FINGER_OFFSET, 0.0])
+    outcome = scene.run(EXPECTED, start)
+    assert outcome["success"], outcome
+    assert outcome["shift_mm"] < 2.0
+    missed = scene.run(EXPECTED + np.array([0.0, 0.3]), start)  # beyond the finger's length
+    assert not missed["success"] and missed["failure"] == "no contact within the approach distance"
