@@ -6,6 +6,7 @@ safegrip study cern-task [--trials N] [--seed S] [--ranges bench|stress] [--quic
 safegrip study impact [--quick] [--json] [--out DIR] [--params YAML]
 safegrip study tipping-mass [--quick] [--json] [--out DIR]
 safegrip study grasp-primitive [--seed S] [--quick] [--json] [--out DIR]
+safegrip study localization-synthetic [--trials N] [--seed S] [--quick] [--json] [--out DIR]
 safegrip study shift-topple [--ur5-params current|pre2019] [--quick] [--json] [--out DIR]
 safegrip calibrate slip-threshold [--trials N] [--seed S] [--quick] [--json] [--out DIR]
 safegrip calibrate force-reference [--repetitions N] [--json] [--out DIR]
@@ -153,6 +154,12 @@ def _study_grasp_primitive(args: argparse.Namespace) -> int:
     return 0
 
 
+def _study_localization_synthetic(args: argparse.Namespace) -> int:
+    from safegrip.diagrams import localization_synthetic
+
+    return localization_synthetic.run(args)
+
+
 def _calibrate_force_reference(args: argparse.Namespace) -> int:
     from safegrip.diagrams.force_reference_bench import bench_main
 
@@ -278,6 +285,21 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", metavar="DIR", help=f"output folder (default ./{DEFAULT_OUT}/grasp_primitive)"
     )
     gp.set_defaults(func=_study_grasp_primitive)
+
+    loc = study_sub.add_parser(
+        "localization-synthetic",
+        help="contact particle filter on the Fig. 8 experiment in idealised 2-D geometry (003)",
+        description=(
+            "The ContactParticleFilter localises a cylinder from contacts of a finger that rolls "
+            "along it (0.2 rad sine), with proprioceptive, tactile and hybrid measurements drawn "
+            "from exact 2-D geometry plus noise (not yet from the Drake hand's sensors): final "
+            "error and steps to 2 mm over seeds, and a Fig. 8-style plot."
+        ),
+    )
+    from safegrip.diagrams import localization_synthetic
+
+    localization_synthetic.add_arguments(loc)
+    loc.set_defaults(func=_study_localization_synthetic)
 
     st = study_sub.add_parser(
         "shift-topple",

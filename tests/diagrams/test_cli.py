@@ -94,6 +94,7 @@ def test_force_reference_bench_measures_a_grip(tmp_path) -> None:
         ("shift-topple", ["shift_topple.json", "shift_topple.png"], {"results", "m_eff_kg"}),
         ("impact", ["impact.json", "impact.png", "impact_forces.csv"], {"peak_force_N"}),
         ("grasp-primitive", ["grasp_primitive.json"], {"placements", "mean_shift_mm"}),
+        ("localization-synthetic", ["localization.json", "localization.png"], {"hybrid"}),
     ],
 )
 def test_exploratory_hand_studies_quick(tmp_path, study, files, keys) -> None:
