@@ -6,6 +6,7 @@ safegrip study cern-task [--trials N] [--seed S] [--ranges bench|stress] [--quic
 safegrip study impact [--quick] [--json] [--out DIR] [--params YAML]
 safegrip study tipping-mass [--quick] [--json] [--out DIR]
 safegrip study grasp-primitive [--seed S] [--quick] [--json] [--out DIR]
+safegrip study localization [--trials N] [--seed S] [--quick] [--json] [--out DIR]
 safegrip study localization-synthetic [--trials N] [--seed S] [--quick] [--json] [--out DIR]
 safegrip study shift-topple [--ur5-params current|pre2019] [--quick] [--json] [--out DIR]
 safegrip calibrate slip-threshold [--trials N] [--seed S] [--quick] [--json] [--out DIR]
@@ -154,6 +155,27 @@ def _study_grasp_primitive(args: argparse.Namespace) -> int:
     return 0
 
 
+def _study_localization(args: argparse.Namespace) -> int:
+    from safegrip.diagrams.localization_study import localization_main
+
+    out_dir = Path(args.out) if args.out else DEFAULT_OUT / "localization"
+    trials = args.trials if args.trials is not None else (5 if args.quick else 20)
+    r = localization_main(out_dir, trials, args.seed, args.quick)
+    rows = [f"Contact localisation with the Drake hand's sensors, {trials} seeds, "
+            f"{r['setup']['updates']} updates; paper in ()"]  # fmt: skip
+    for m in ("proprioception", "tactile", "hybrid"):
+        f, s = r[m]["final_error_mm"], r[m]["steps_to_2mm"]
+        rows.append(
+            f"{m:<15} final {f['median']:.2f} / {f['max']:.2f} mm"
+            f" ({r['paper']['final_error_mm'][m]}), steps to 2 mm {s['median']} / {s['max']}"
+            f" ({r['paper']['steps_to_2mm'][m]}), diverged {r[m]['diverged']}"
+        )
+    rows.append(f"wall time {r['wall_time_s']:.0f} s")
+    paths = [out_dir / "localization.json", out_dir / "localization.png"]
+    _print_result(args, r, "\n".join(rows), paths)
+    return 0
+
+
 def _study_localization_synthetic(args: argparse.Namespace) -> int:
     from safegrip.diagrams import localization_synthetic
 
@@ -285,6 +307,25 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", metavar="DIR", help=f"output folder (default ./{DEFAULT_OUT}/grasp_primitive)"
     )
     gp.set_defaults(func=_study_grasp_primitive)
+
+    drake_loc = study_sub.add_parser(
+        "localization",
+        help="contact particle filter on the Fig. 8 experiment with the Drake hand (paper 003)",
+        description=(
+            "The hand touches a spice bottle and rolls the contact along its finger (0.2 rad "
+            "sine); proprioceptive and taxel measurements from the simulation feed the "
+            "ContactParticleFilter with the three measurement models; final error and steps to "
+            "2 mm over seeds (median and worst), and a Fig. 8-style plot."
+        ),
+    )
+    drake_loc.add_argument("--trials", type=int, help="filter seeds (default 20, --quick 5)")
+    drake_loc.add_argument("--seed", type=int, default=0, help="first seed")
+    drake_loc.add_argument("--quick", action="store_true", help="4 s of rolling, 5 seeds")
+    drake_loc.add_argument("--json", action="store_true", help="print the headline numbers as JSON")
+    drake_loc.add_argument(
+        "--out", metavar="DIR", help=f"output folder (default ./{DEFAULT_OUT}/localization)"
+    )
+    drake_loc.set_defaults(func=_study_localization)
 
     loc = study_sub.add_parser(
         "localization-synthetic",

@@ -27,7 +27,7 @@ import numpy as np
 
 from safegrip.systems.particle_filter import METHODS, ParticleFilterCore, ParticleFilterParams
 
-DEFAULT_OUT = Path("safegrip_out") / "localization"
+DEFAULT_OUT = Path("safegrip_out") / "localization_synthetic"
 RADIUS = 0.022  # [m] spice bottle radius
 NOISE_NORMAL = 5e-5  # [m] proprioceptive noise std along the normal (< 0.1 mm)
 AMPLITUDE = 0.2  # [rad] rolling sine amplitude (III-D)

@@ -95,6 +95,7 @@ def test_force_reference_bench_measures_a_grip(tmp_path) -> None:
         ("impact", ["impact.json", "impact.png", "impact_forces.csv"], {"peak_force_N"}),
         ("grasp-primitive", ["grasp_primitive.json"], {"placements", "mean_shift_mm"}),
         ("localization-synthetic", ["localization.json", "localization.png"], {"hybrid"}),
+        ("localization", ["localization.json", "localization.png"], {"hybrid", "setup"}),
     ],
 )
 def test_exploratory_hand_studies_quick(tmp_path, study, files, keys) -> None:
