@@ -75,6 +75,7 @@ class CernStation:
     connector: ConnectorInCoupler
     carriage: PrismaticJoint
     fsr_boards: Fsr402Sensor
+    interferometer: Interferometer
     ports: dict  # "<device>.<field>" -> the subsystem's InputPort / OutputPort
     config: CernStationConfig
 
@@ -96,10 +97,12 @@ class CernStation:
         return 0.5 * (self.gripper.params.max_opening - opening)
 
     def set_noise_stream(self, root: Context, stream: int) -> None:
-        """Starts the FSR boards' noise at sample 10^7 * stream: one noise sequence per trial."""
+        """Starts the FSR boards' and the interferometer's noise at sample 10^7 * stream: one
+        noise sequence per trial."""
         context = self.fsr_boards.GetMyMutableContextFromRoot(root)
-        aux = context.get_mutable_discrete_state(1)
-        aux.SetAtIndex(0, 1.0e7 * stream)
+        context.get_mutable_discrete_state(1).SetAtIndex(0, 1.0e7 * stream)
+        context = self.interferometer.GetMyMutableContextFromRoot(root)
+        context.get_mutable_discrete_state(0).SetAtIndex(1, 1.0e7 * stream)
 
     def set_contact(
         self,
@@ -138,6 +141,9 @@ def build_cern_station(
             discrete_contact_approximation=cfg.contact_approximation,
             contact_model="hydroelastic_with_fallback",
             sap_near_rigid_threshold=cfg.sap_near_rigid_threshold,
+            # Contact results from the current state: with sampled output ports a reused
+            # context kept the previous trial's contact results until the first step.
+            use_sampled_output_ports=False,
         ),
         b,
     )
@@ -216,7 +222,16 @@ def build_cern_station(
             b.ExportOutput(port, name)
         diagram = b.Build()
     return CernStation(
-        diagram, plant, scene_graph, gripper, connector, carriage, fsr, {**inputs, **outputs}, cfg
+        diagram,
+        plant,
+        scene_graph,
+        gripper,
+        connector,
+        carriage,
+        fsr,
+        interferometer,
+        {**inputs, **outputs},
+        cfg,
     )
 
 

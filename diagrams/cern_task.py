@@ -32,7 +32,7 @@ from safegrip.diagrams.cern_station import (
 )
 from safegrip.systems.force_reference import ForceReferenceSource, ForceReferenceTable
 from safegrip.systems.force_slip_controller import ForceSlipController, ForceSlipParams
-from safegrip.systems.fsr_sensor import FsrForceEstimator
+from safegrip.systems.fsr_sensor import Fsr402Params, FsrForceEstimator
 from safegrip.systems.fsr_touch_slip import FsrTouchSlipDetector, TouchSlipParams
 from safegrip.systems.operator_grip import FORCE_MODE, OperatorGrip, OperatorGripParams
 
@@ -139,16 +139,25 @@ def build_cern_task(
     if with_modules:
         det = b.AddSystem(FsrTouchSlipDetector(detector or TouchSlipParams(), num_fingers=2))
         det.set_name("touch_slip_detector")
-        estimator = b.AddSystem(FsrForceEstimator(cfg.fsr, num_sensors=2))
+        # The controller's calibration is the nominal FSR curve: a sensor's part-to-part gain
+        # error or hysteresis (cfg.fsr) is then seen as an error, as on the bench.
+        nominal = Fsr402Params(**{**vars(cfg.fsr), "gain_error": 0.0, "hysteresis": 0.0})
+        estimator = b.AddSystem(FsrForceEstimator(nominal, num_sensors=2))
         # Before the grasp the jaws hold the opening the operator set (open_force = 0).
         gains = controller or ForceSlipParams(open_force=0.0)
         ctrl = b.AddSystem(ForceSlipController(gains, num_fingers=2))
         ctrl.set_name("force_slip_controller")
-        table = table or ForceReferenceTable.default()
+        if table is None:
+            from safegrip.diagrams.cern_study import default_table
+
+            table = default_table()
         reference = b.AddSystem(ForceReferenceSource(table))
         label = b.AddSystem(ConstantVectorSource([float(table.index(cfg.connector))]))
         b.Connect(label.get_output_port(), reference.get_input_port())
-        b.Connect(st["fsr.voltage"], det.GetInputPort("fsr_voltage"))
+        if det.HasInputPort("fsr_voltage"):
+            b.Connect(st["fsr.voltage"], det.GetInputPort("fsr_voltage"))
+        else:  # a force-mode detector reads the calibrated force
+            b.Connect(estimator.get_output_port(), det.GetInputPort("fsr_force"))
         b.Connect(st["fsr.voltage"], estimator.get_input_port())
         b.Connect(estimator.get_output_port(), ctrl.GetInputPort("fsr_force"))
         b.Connect(det.GetOutputPort("slip"), ctrl.GetInputPort("slip"))
@@ -235,10 +244,10 @@ def run_trial(task: CernTask, trial: TrialSpec) -> TrialResult:
     task.simulator.AdvanceTo(trial.duration())
     logs = {name: log.FindLog(context).data().T.copy() for name, log in task.logs.items()}
     logs["time"] = task.logs["arm.position"].FindLog(context).sample_times().copy()
-    return judge(trial, spec, logs, grasp_x)
+    return judge(trial, spec, logs, station.gripper.params.pad_size[0])
 
 
-def judge(trial: TrialSpec, spec, logs: dict, grasp_x: float) -> TrialResult:
+def judge(trial: TrialSpec, spec, logs: dict, pad_length: float) -> TrialResult:
     """The paper's success criteria on the end of the logs (last 0.1 s)."""
     end = slice(-10, None)
     signal = float(np.mean(logs["interferometer.signal"][end]))
@@ -246,9 +255,11 @@ def judge(trial: TrialSpec, spec, logs: dict, grasp_x: float) -> TrialResult:
     tip = logs["truth.connector_position"][:, 0]
     carriage = logs["arm.position"][:, 0]
     # Where the grasped segment's centre is relative to the pad centres (the carriage).
-    relative = (tip - tip[0]) - (carriage - carriage[0]) + trial.grasp_offset
+    # The segment's centre starts at -grasp_offset from the pads' centre (the carriage is placed
+    # grasp_offset beyond it) and moves with the connector relative to the carriage.
+    relative = (tip - tip[0]) - (carriage - carriage[0]) - trial.grasp_offset
     segment = spec.segment(spec.grasp_segment)
-    overlap = 0.5 * (segment.x_front - segment.x_back) + 0.010 - abs(relative[-1])
+    overlap = 0.5 * (segment.x_front - segment.x_back) + 0.5 * pad_length - abs(relative[-1])
     force = float(np.sum(np.mean(logs["truth.normal_force"][end], axis=0)))
     held = overlap >= 0.002 and force > 0.2
     ok = (disconnected if trial.task == "unplug" else connected) and held

@@ -142,7 +142,6 @@ class ApproachController(LeafSystem):
             self._desired,
             {self.time_ticket(), self.all_state_ticket(), self.all_parameters_ticket()},
         )
-        self.wrist_force_x = 0.0  # last F/T reading (tared), for logging
 
     def configure(self, context, speed, latency, decel, mode, threshold) -> None:
         context.get_mutable_numeric_parameter(self._p).SetFromVector(
@@ -164,7 +163,6 @@ class ApproachController(LeafSystem):
             x.SetAtIndex(1, f)
             x.SetAtIndex(2, 1.0)
             return
-        self.wrist_force_x = f - tare
         if abs(f - tare) > threshold:
             x.SetAtIndex(0, context.get_time() + latency)
 

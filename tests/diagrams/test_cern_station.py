@@ -86,15 +86,26 @@ def test_sliding_moves_pressure_off_the_fsr_disc(station) -> None:
     assert np.all(after < 0.9 * before)
 
 
-@pytest.mark.parametrize("mu,expected", [(0.3, 1.18), (0.8, 2.02)])
-def test_sleeve_retention_scales_with_friction(operator_task, mu, expected) -> None:
-    """Bench pull with a strong grip: the sleeve's sliding friction, 2 mu_c N (measured)."""
-    trial = TrialSpec(operator_force=40.0, sleeve_friction=mu, speed=0.02)
-    result = run_trial(operator_task, trial)
-    assert result.success and result.slip_distance < 2e-4
-    # mu_c combines the sleeve's and the ferrule's (0.6): 2 mu1 mu2 / (mu1 + mu2).
+def _sleeve_pull_force(station, mu: float) -> float:
+    """Axial force of the sleeve on the ferrule [N] while a strong grip pulls it out."""
+    d, context, simulator, grasp_x = _grasp(station, force=40.0, seconds=0.3)
+    station.set_contact(context, pad_friction=0.6, sleeve_friction=mu)
+    for k in range(1, 11):
+        d.GetInputPort("arm.desired_state").FixValue(context, [grasp_x - 2e-4 * k, -0.02])
+        simulator.AdvanceTo(0.3 + 0.01 * k)
+    results = station.plant.get_contact_results_output_port().Eval(station.plant_context(context))
+    return abs(sum(results.point_pair_contact_info(i).contact_force()[0]
+                   for i in range(results.num_point_pair_contacts())))  # fmt: skip
+
+
+@pytest.mark.parametrize("mu", [0.3, 0.8])
+def test_sleeve_retention_is_its_friction_on_the_preload(station, mu) -> None:
+    """Measured sleeve force while pulling = 2 mu_c N, with N the sleeve's preload (kx delta)
+    and mu_c Drake's combination with the ferrule's 0.6: 2 mu1 mu2 / (mu1 + mu2)."""
+    spec = station.connector.spec
+    preload = spec.sleeve_stiffness * spec.sleeve_interference()  # 1.5 N
     mu_c = 2 * mu * 0.6 / (mu + 0.6)
-    assert 2 * mu_c * 1.47 == pytest.approx(expected, rel=0.02)
+    assert _sleeve_pull_force(station, mu) == pytest.approx(2 * mu_c * preload, rel=0.1)
 
 
 def test_weak_constant_grip_slides_out_but_the_slip_controller_keeps_it() -> None:
@@ -110,9 +121,24 @@ def test_weak_constant_grip_slides_out_but_the_slip_controller_keeps_it() -> Non
     assert controlled.success and controlled.held
     assert controlled.logs["slip"].any()  # the detector saw it ...
     assert controlled.final_force > 2.0 * 1.5  # ... and the slip term raised the grip
-    assert controlled.slip_distance < 0.02  # stated bound: caught within 20 mm
+    assert controlled.slip_distance < 0.013  # stated bound: caught within 13 mm (measured 11.9)
 
 
 def test_plug_in_seats_the_connector(operator_task) -> None:
     result = run_trial(operator_task, TrialSpec(task="plug", operator_force=6.0, speed=0.03))
     assert result.connected and result.held and result.success
+
+
+@pytest.mark.parametrize("offset", [-0.0015, 0.0015])
+def test_judge_accounts_for_the_grasp_offset(operator_task, offset) -> None:
+    result = run_trial(operator_task, TrialSpec(operator_force=6.0, grasp_offset=offset))
+    assert result.success and result.held
+    assert result.slip_distance < 5e-4  # held firmly: no slip, whichever side of centre
+
+
+def test_a_reused_task_starts_clean(operator_task) -> None:
+    """Contact results must not leak from one trial into the next (sampled output ports)."""
+    first = run_trial(operator_task, TrialSpec(operator_force=6.0))
+    again = run_trial(operator_task, TrialSpec(operator_force=6.0))
+    assert np.all(again.logs["truth.normal_force"][0] == 0.0)
+    np.testing.assert_allclose(again.logs["truth.normal_force"], first.logs["truth.normal_force"])
