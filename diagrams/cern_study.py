@@ -10,7 +10,7 @@ the same draws (paired trials), so the difference is the modules'. Two sets of c
   coupler, the ones the force reference table was measured on, so only part-to-part variation is
   drawn (friction +-10 %, sleeve preload +-10 %).
 * ``stress``: connectors unlike the bench's: pad friction 0.35-0.7, sleeve friction 0.3-0.9 and
-  preload 0.8-2x (retention 1.2-4 N). The table's F_d is then often too low, and the slip term has
+  preload 0.8-2x (retention 0.9-4 N). The table's F_d is then often too low, and the slip term has
   to make up the difference.
 """
 
@@ -48,7 +48,7 @@ class StudyRanges:
 STRESS_RANGES = StudyRanges(
     pad_friction=(0.35, 0.7),  # silicone on a dusty / clean housing
     sleeve_friction=(0.3, 0.9),
-    sleeve_stiffness_scale=(0.8, 2.0),  # retention ~1.2-4 N
+    sleeve_stiffness_scale=(0.8, 2.0),  # retention ~0.9-4 N
 )
 RANGES = {"bench": StudyRanges(), "stress": STRESS_RANGES}
 

@@ -22,10 +22,11 @@ Definitions (all per finger, pooled over trials and fingers):
   detected if the detector fires in it; latency = samples from its first truth-slip sample to the
   first detection. A false alarm is a run of detections that touches no dilated label. Event F1
   from recall = detected / events and precision = detected / (detected + false alarms).
-* Rule: Youden's J = TPR - FPR, maximal (ties: the larger alpha) is the default; the best TPR at
-  FPR <= ``max_fpr`` (5 %) and the best event F1 (ties: the smaller alpha) are reported beside
-  it (``--rule fpr|f1`` chooses them). Per-sample J is flat near its maximum and sits ~2.5 noise
-  stds of D up, where noise still makes short false alarms: read the event F1 beside it.
+* Rule: the default is the best TPR at a per-sample FPR <= ``max_fpr`` (0.3 %); Youden's J =
+  TPR - FPR (ties: the larger alpha) and the best event F1 (ties: the smaller alpha) are reported
+  beside it (``--rule youden|f1`` chooses them). Per-sample J is flat near its maximum and sits
+  ~2.5 noise stds of D up, where noise still makes short false alarms (46 per finger-minute on
+  steady grasps on the default run), each of which the controller integrates into a tighter grip.
 * touch_delta = ``touch_sigmas`` (5) x the FSR noise std, the larger of the rest period's
   (samples before the grasp, where the 10-bit ADC clips near 5 V) and the steady hold's (the
   detrended samples of the last 0.3 s before the pull). The touch test compares a 5- and a
