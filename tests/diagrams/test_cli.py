@@ -106,3 +106,15 @@ def test_exploratory_hand_studies_quick(tmp_path, study, files, keys) -> None:
     assert keys <= set(data) and data["quick"] is True
     for name in files:
         assert (out / name).stat().st_size > 0
+    # The physics each study must show, even in its quick form.
+    if study == "tipping-mass":
+        assert data["reactive_kg"] >= data["passive_kg"]
+    elif study == "shift-topple":
+        for per_object in data["results"].values():
+            for conditions in per_object.values():
+                eh, geared = (conditions[c]["max_speed_mm_s"] for c in ("eh", "eh_geared"))
+                assert eh >= geared
+    elif study == "impact":
+        peak = data["peak_force_N"]
+        for speed in peak["a"]:
+            assert peak["a"][speed] <= peak["c"][speed] <= peak["e"][speed]
