@@ -35,8 +35,6 @@ import numpy as np
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.geometry import (
     AddContactMaterial,
-    CollisionFilterDeclaration,
-    GeometrySet,
     ProximityProperties,
     Sphere,
 )
@@ -44,7 +42,6 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, MultibodyPlantConfig
 from pydrake.multibody.tree import (
     FixedOffsetFrame,
-    JacobianWrtVariable,
     PdControllerGains,
     PrismaticJoint,
     SpatialInertia,
@@ -54,9 +51,14 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource
 
+from safegrip.diagrams.impact_kinematics import (  # noqa: F401 (re-exported)
+    contact_pose,
+    filter_all_but_finger_peg,
+    ik_path,
+    scene_effective_mass,
+)
 from safegrip.models import load_arm_with_hand
 from safegrip.models.exploratory_hand import CLOSING_JOINT
-from safegrip.systems.effective_mass import effective_mass, inverse_task_inertia
 
 
 @dataclass
@@ -360,12 +362,12 @@ class ImpactScene(SceneBase):
         )
         finger.set_default_translation(p.finger_q0)
         # Placement at Table II (before Finalize, from a scratch plant of the same arm + hand).
-        X_WC, axis = _contact_pose(hand, p)
+        X_WC, axis = contact_pose(hand, p)
         self.axis_W = axis
         X_WP = RigidTransform(X_WC.rotation(), X_WC.translation() + (p.gap + p.peg_radius) * axis)
         self._add_peg(plant, p, X_WP)
         plant.Finalize()
-        _filter_all_but_finger_peg(plant, scene_graph, system, self.peg_body)
+        filter_all_but_finger_peg(plant, scene_graph, system, self.peg_body)
         self.system, self.locked_joints = system, [finger] if robotiq else []
         self.weld_index = next(
             int(j.index())
@@ -376,7 +378,7 @@ class ImpactScene(SceneBase):
         self.q0 = system.table_ii_positions()
         self.q0[finger.position_start()] = p.finger_q0
         plant.SetPositions(ctx, self.q0)
-        s_grid, q_table = _ik_path(plant, ctx, system, axis, s_max=0.05, ds=2e-4)
+        s_grid, q_table = ik_path(plant, ctx, system, axis, s_max=0.05, ds=2e-4)
         self.dq0 = (q_table[1] - q_table[0]) / (s_grid[1] - s_grid[0])
         A = plant.CalcMassMatrix(ctx)[:6, :6]
         w = 2 * np.pi * p.servo_bandwidth
@@ -389,72 +391,3 @@ class ImpactScene(SceneBase):
         self._constant_ports = [(system.hand, hand_desired), (self.peg, np.zeros(2))]
         self.m_eff = scene_effective_mass(plant, ctx, system, axis, lock=robotiq)
         self._finish(b, plant, scene_graph, system.arm, s_grid, q_table, ff)
-
-
-def _contact_pose(hand: str, p: ImpactParams) -> tuple[RigidTransform, np.ndarray]:
-    """Pose of the finger's contact frame and H.x in world at Table II (finger at finger_q0)."""
-    from pydrake.multibody.plant import MultibodyPlant
-
-    plant = MultibodyPlant(0.0)
-    system = load_arm_with_hand(plant, "eh_1dof" if hand == "robotiq" else hand, p.ur5_parameters)
-    plant.Finalize()
-    ctx = plant.CreateDefaultContext()
-    plant.SetPositions(ctx, system.table_ii_positions())
-    plant.GetJointByName(CLOSING_JOINT, system.hand).set_translation(ctx, p.finger_q0)
-    return system.contact_frame.CalcPoseInWorld(ctx), system.hand_axes_in_world(ctx)[:, 0]
-
-
-def _filter_all_but_finger_peg(plant, scene_graph, system, peg_body) -> None:
-    """Only the finger and the peg may collide (the UR5 URDF has no collision geometry)."""
-    finger = plant.GetBodyByName("eh_telescoping_link", system.hand)
-    others = [
-        plant.get_body(i)
-        for inst in (system.arm, system.hand)
-        for i in plant.GetBodyIndices(inst)
-        if i != finger.index()
-    ]
-    peg = GeometrySet(plant.GetCollisionGeometriesForBody(peg_body))
-    rest = GeometrySet()
-    for body in others:
-        rest.Add(plant.GetCollisionGeometriesForBody(body))
-    scene_graph.collision_filter_manager().Apply(
-        CollisionFilterDeclaration().ExcludeBetween(peg, rest)
-    )
-
-
-def _ik_path(plant, ctx, system, axis, s_max: float, ds: float):
-    """q(s) of the arm for the contact point moving s along ``axis`` at fixed orientation
-    (differential IK, midpoint rule); returns (s grid, q table of the 6 arm joints)."""
-    ctx = ctx.Clone()
-    frame = system.contact_frame
-    twist = np.concatenate([np.zeros(3), axis])
-
-    def dqds(q):
-        plant.SetPositions(ctx, system.arm, q)
-        J = plant.CalcJacobianSpatialVelocity(
-            ctx, JacobianWrtVariable.kV, frame, np.zeros(3), plant.world_frame(),
-            plant.world_frame(),
-        )[:, :6]  # fmt: skip
-        return np.linalg.solve(J, twist)
-
-    s = np.arange(0.0, s_max + ds, ds)
-    q = np.zeros((len(s), 6))
-    q[0] = plant.GetPositions(ctx, system.arm)
-    for k in range(1, len(s)):
-        q[k] = q[k - 1] + ds * dqds(q[k - 1] + 0.5 * ds * dqds(q[k - 1]))
-    return s, q
-
-
-def scene_effective_mass(plant, ctx, system, axis, lock: bool) -> float:
-    """m_eff along ``axis`` at the finger contact (eq. 1-2); a locked finger joint is removed."""
-    A = plant.CalcMassMatrix(ctx)
-    J = plant.CalcJacobianTranslationalVelocity(
-        ctx, JacobianWrtVariable.kV, system.contact_frame, np.zeros(3), plant.world_frame(),
-        plant.world_frame(),
-    )  # fmt: skip
-    n_robot = sum(plant.num_velocities(i) for i in (system.arm, system.hand))
-    keep = list(range(n_robot))
-    if lock:
-        keep.remove(plant.GetJointByName(CLOSING_JOINT, system.hand).velocity_start())
-    lam = inverse_task_inertia(A[np.ix_(keep, keep)], J[:, keep])
-    return effective_mass(lam, axis)
