@@ -6,6 +6,7 @@ safegrip study cern-task [--trials N] [--seed S] [--ranges bench|stress] [--quic
 safegrip study impact [--quick] [--json] [--out DIR] [--params YAML]
 safegrip study tipping-mass [--quick] [--json] [--out DIR]
 safegrip study grasp-primitive [--seed S] [--quick] [--json] [--out DIR]
+safegrip study cabinet [--trials N] [--seed S] [--quick] [--meshcat] [--json] [--out DIR]
 safegrip study localization [--trials N] [--seed S] [--quick] [--json] [--out DIR]
 safegrip study localization-synthetic [--trials N] [--seed S] [--quick] [--json] [--out DIR]
 safegrip study shift-topple [--ur5-params current|pre2019] [--quick] [--json] [--out DIR]
@@ -152,6 +153,26 @@ def _study_grasp_primitive(args: argparse.Namespace) -> int:
     )
     rows.append(f"wall time {r['wall_time_s']:.0f} s")
     _print_result(args, r, "\n".join(rows), [out_dir / "grasp_primitive.json"])
+    return 0
+
+
+def _study_cabinet(args: argparse.Namespace) -> int:
+    from safegrip.diagrams.cabinet_study import cabinet_main
+
+    out_dir = Path(args.out) if args.out else DEFAULT_OUT / "cabinet"
+    r = cabinet_main(out_dir, args.trials, args.seed, args.quick, args.meshcat, not args.json)
+    rows = [
+        f"Cabinet demonstration: {r['trials']} random layouts of 60/140/250 g bottles "
+        f"(seed {r['seed']}): success {100 * r['success_rate']:.0f} % (goal >= 90 %)"
+    ]
+    for k, run in enumerate(r["runs"]):
+        forces = ", ".join(f"{f:.2f}" for f in run["push_forces_N"])
+        rows.append(f"layout {k}: found {run['found']}, push forces [{forces}] N, "
+                    f"{'grasped the lightest' if run['success'] else run['reason']}")  # fmt: skip
+    rows.append(f"wall time {r['wall_time_s']:.0f} s")
+    paths = [out_dir / n for n in ("cabinet.json", "cabinet.png")]
+    paths += [out_dir / "cabinet.html"] if args.meshcat else []
+    _print_result(args, r, "\n".join(rows), paths)
     return 0
 
 
@@ -307,6 +328,26 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", metavar="DIR", help=f"output folder (default ./{DEFAULT_OUT}/grasp_primitive)"
     )
     gp.set_defaults(func=_study_grasp_primitive)
+
+    cab = study_sub.add_parser(
+        "cabinet",
+        help="sweep, localise, weigh by pushing, grasp the lightest (paper 003, III-E)",
+        description=(
+            "The cabinet demonstration: the hand sweeps a row of three bottles of different "
+            "masses, localises each with the particle filter, pushes it and records the force, "
+            "then grasps the lightest; success over random layouts, a top-view PNG and, with "
+            "--meshcat, a Meshcat StaticHtml recording of the first run."
+        ),
+    )
+    cab.add_argument("--trials", type=int, default=10, help="random layouts (default 10)")
+    cab.add_argument("--seed", type=int, default=0, help="seed of the layouts")
+    cab.add_argument("--quick", action="store_true", help="one layout")
+    cab.add_argument("--meshcat", action="store_true", help="record the first run to cabinet.html")
+    cab.add_argument("--json", action="store_true", help="print the headline numbers as JSON")
+    cab.add_argument(
+        "--out", metavar="DIR", help=f"output folder (default ./{DEFAULT_OUT}/cabinet)"
+    )
+    cab.set_defaults(func=_study_cabinet)
 
     drake_loc = study_sub.add_parser(
         "localization",

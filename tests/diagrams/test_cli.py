@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from safegrip.diagrams.effective_mass_study import ANALYSIS_ROWS
@@ -96,6 +97,7 @@ def test_force_reference_bench_measures_a_grip(tmp_path) -> None:
         ("grasp-primitive", ["grasp_primitive.json"], {"placements", "mean_shift_mm"}),
         ("localization-synthetic", ["localization.json", "localization.png"], {"hybrid"}),
         ("localization", ["localization.json", "localization.png"], {"hybrid", "setup"}),
+        ("cabinet", ["cabinet.json", "cabinet.png"], {"success_rate", "runs"}),
     ],
 )
 def test_exploratory_hand_studies_quick(tmp_path, study, files, keys) -> None:
@@ -114,6 +116,11 @@ def test_exploratory_hand_studies_quick(tmp_path, study, files, keys) -> None:
             for conditions in per_object.values():
                 eh, geared = (conditions[c]["max_speed_mm_s"] for c in ("eh", "eh_geared"))
                 assert eh >= geared
+    elif study == "cabinet":
+        run = data["runs"][0]
+        assert run["found"] == 3
+        # The push forces rank the bottles by mass (they slide at mu m g).
+        assert np.argsort(run["push_forces_N"]).tolist() == np.argsort(run["masses_kg"]).tolist()
     elif study == "impact":
         peak = data["peak_force_N"]
         for speed in peak["a"]:
