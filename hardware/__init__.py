@@ -1,5 +1,6 @@
 """Device protocols, interface LeafSystems and emulators (serial and CAN boards).
 
-Nothing here yet: the drivers arrive with the hardware issue. Stations built from ``diagrams/``
-will export the same ``"<device>.<field>"`` ports in simulation and on hardware.
+So far the protocol codecs: ``smp`` (Schunk Motion Protocol for the PG 70, on CAN and RS232) and
+``framing`` (the COBS + CRC framed protocol of safegrip's own boards, see PROTOCOL.md). The
+interface systems, emulators and hardware stations arrive with the rest of the hardware issue.
 """
