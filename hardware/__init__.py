@@ -1,6 +1,13 @@
 """Device protocols, interface LeafSystems and emulators (serial and CAN boards).
 
-So far the protocol codecs: ``smp`` (Schunk Motion Protocol for the PG 70, on CAN and RS232) and
-``framing`` (the COBS + CRC framed protocol of safegrip's own boards, see PROTOCOL.md). The
-interface systems, emulators and hardware stations arrive with the rest of the hardware issue.
+* ``smp`` (+ ``smp_constants``, ``smp_messages``, ``smp_transport``): the Schunk Motion Protocol
+  for the PG 70, on CAN and RS232.
+* ``framing`` (+ ``board_messages``): the COBS + CRC framed protocol of safegrip's own boards,
+  written down in PROTOCOL.md.
+* ``fsr_board``: ``SerialFsrBoard``, the FSR board's interface LeafSystem (same ``fsr_voltage``
+  port as the simulated ``Fsr402Sensor``), and ``fsr_emulator``: the board on a pseudo-terminal
+  with fault injection.
+
+The finger and IMU boards, the PG 70 interface, the hardware stations and ``safegrip run`` are
+still to come.
 """
