@@ -7,7 +7,11 @@
 * ``fsr_board``: ``SerialFsrBoard``, the FSR board's interface LeafSystem (same ``fsr_voltage``
   port as the simulated ``Fsr402Sensor``), and ``fsr_emulator``: the board on a pseudo-terminal
   with fault injection.
+* ``finger_board``: ``SerialFingerBoard``, the capstan finger (Teensy) board's interface
+  (impedance set points in, position/current/brake out, host watchdog), and ``finger_emulator``:
+  the board's 5 kHz / 1 kHz loops on the drive model of ``systems/capstan_drive.py``, with the
+  device watchdog (zero current + brake after 50 ms without commands).
+* ``serial_link``: opening a board's port and the HELLO/VERSION handshake.
 
-The finger and IMU boards, the PG 70 interface, the hardware stations and ``safegrip run`` are
-still to come.
+The IMU board, the PG 70 interface, the hardware stations and ``safegrip run`` are still to come.
 """

@@ -1,0 +1,93 @@
+"""Opening a board's serial port and the HELLO/VERSION handshake (hardware/PROTOCOL.md,
+"Handshake"), shared by the board interfaces. Errors name the board and the port.
+"""
+
+from __future__ import annotations
+
+import errno
+import time
+
+import serial
+
+from safegrip.hardware.framing import (
+    PROTOCOL_VERSION,
+    DeviceKind,
+    ErrorCounts,
+    FaultCode,
+    Frame,
+    FrameEncoder,
+    Hello,
+    MsgType,
+    StreamDecoder,
+    Version,
+)
+from safegrip.hardware.fsr_board import HELLO_ATTEMPTS, HELLO_INTERVAL
+
+
+def open_port(
+    port: str, baudrate: int, label: str, error: type[Exception] = ConnectionError
+) -> serial.Serial:
+    """pyserial port, or ``error("<label> on <port>: <why>")`` (missing, permission, busy)."""
+    try:
+        return serial.Serial(port, baudrate, timeout=0.01, write_timeout=0.1)
+    except serial.SerialException as e:
+        code = getattr(e, "errno", None)
+        if code == errno.ENOENT:
+            why = "no such device (is the board plugged in? check `ls /dev/ttyACM* /dev/ttyUSB*`)"
+        elif code in (errno.EACCES, errno.EPERM):
+            why = "permission denied (add the user to the 'dialout' group)"
+        elif code == errno.EBUSY:
+            why = "the port is busy (another program has it open)"
+        else:
+            why = str(e)
+        raise error(f"{label} on {port}: {why}") from None
+    except ValueError as e:
+        raise error(f"{label} on {port}: {e}") from None
+
+
+def handshake(
+    ser: serial.Serial,
+    encoder: FrameEncoder,
+    decoder: StreamDecoder,
+    kind: DeviceKind,
+    label: str,
+    error: type[Exception] = ConnectionError,
+    interval: float = HELLO_INTERVAL,
+    attempts: int = HELLO_ATTEMPTS,
+) -> tuple[Version, list[Frame]]:
+    """HELLO until VERSION (PROTOCOL.md "Handshake" 1-4): (VERSION, the frames after it).
+    Checks device kind and protocol version; resets the decoder's error counts on success."""
+    where = f"{label} on {ser.port}"
+    ser.reset_input_buffer()
+    encoder.reset()
+    hello = Hello(PROTOCOL_VERSION, kind)
+    for attempt in range(attempts):
+        ser.write((b"\x00" if attempt == 0 else b"") + encoder.encode(hello))
+        deadline = time.monotonic() + interval
+        while time.monotonic() < deadline:
+            frames = decoder.feed(ser.read(max(1, ser.in_waiting)))
+            for i, frame in enumerate(frames):
+                msg = frame.message
+                if msg.TYPE == MsgType.FAULT and msg.code == FaultCode.VERSION_MISMATCH:
+                    raise error(
+                        f"{where}: the device reports a protocol version mismatch (host speaks "
+                        f"{PROTOCOL_VERSION}, device {msg.detail})"
+                    )
+                if msg.TYPE != MsgType.VERSION:
+                    continue  # a stream from before the HELLO
+                if msg.device_kind != kind:
+                    raise error(
+                        f"{where}: wrong device: expected kind {kind.name} ({int(kind)}), device "
+                        f"answered {msg.device_kind.name} ({int(msg.device_kind)})"
+                    )
+                if msg.protocol_version != PROTOCOL_VERSION:
+                    raise error(
+                        f"{where}: protocol version mismatch: expected {PROTOCOL_VERSION}, "
+                        f"device answered {msg.protocol_version}"
+                    )
+                decoder.errors = ErrorCounts()  # new session (trackers reset by VERSION)
+                return msg, frames[i + 1 :]
+    raise error(
+        f"{where}: device never answered ({attempts} HELLOs in {attempts * interval * 1e3:.0f} ms,"
+        f" no VERSION; last decoder error: {decoder.last_error or 'none'})"
+    )
