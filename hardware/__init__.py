@@ -12,6 +12,9 @@
   the board's 5 kHz / 1 kHz loops on the drive model of ``systems/capstan_drive.py``, with the
   device watchdog (zero current + brake after 50 ms without commands).
 * ``serial_link``: opening a board's port and the HELLO/VERSION handshake.
+* ``pg70_can``: ``CanPg70``, the PG 70's interface on CAN (python-can; force command in, opening,
+  velocity, current and status out, watchdog sending CMD_STOP), and ``pg70_emulator``: the SMP
+  state machine (referencing, moves, blocking, errors) on python-can's ``virtual`` bus.
 
-The IMU board, the PG 70 interface, the hardware stations and ``safegrip run`` are still to come.
+The IMU board, the PG 70 on RS232, the hardware stations and ``safegrip run`` are still to come.
 """
