@@ -59,13 +59,14 @@ from safegrip.hardware.framing import (
     StreamDecoder,
     Version,
 )
-from safegrip.hardware.fsr_board import (
+from safegrip.hardware.serial_link import (  # noqa: F401 (re-exported)
     DEVICE_FAULT_HOLD,
     HEARTBEAT_PERIOD,
     HELLO_ATTEMPTS,
     HELLO_INTERVAL,
+    handshake,
+    open_port,
 )
-from safegrip.hardware.serial_link import handshake, open_port  # noqa: F401 (re-exported)
 from safegrip.systems.capstan_drive import CapstanDriveParams
 from safegrip.systems.capstan_finger import DEFAULT_SETPOINTS
 

@@ -30,7 +30,6 @@ Drake. Connection problems raise ``FsrBoardError`` naming the port.
 
 from __future__ import annotations
 
-import errno
 import threading
 import time
 from dataclasses import dataclass, replace
@@ -40,27 +39,27 @@ import serial
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
 from safegrip.hardware.framing import (
-    PROTOCOL_VERSION,
     DeviceKind,
     ErrorCounts,
     Fault,
-    FaultCode,
     Frame,
     FrameEncoder,
     FsrSample,
     Heartbeat,
-    Hello,
-    MsgType,
     StreamDecoder,
     Version,
+)
+from safegrip.hardware.serial_link import (  # noqa: F401 (re-exported)
+    DEVICE_FAULT_HOLD,
+    HEARTBEAT_PERIOD,
+    HELLO_ATTEMPTS,
+    HELLO_INTERVAL,
+    handshake,
+    open_port,
 )
 from safegrip.systems.fsr_sensor import Fsr402Params
 
 WATCHDOG_LIMIT = 0.05  # [s] host watchdog for the FSR board (PROTOCOL.md, "Watchdogs")
-HELLO_INTERVAL = 0.1  # [s] HELLO repeat interval (PROTOCOL.md, "Handshake")
-HELLO_ATTEMPTS = 5  # at most 5 HELLOs: 500 ms in all
-HEARTBEAT_PERIOD = 0.02  # [s] host heartbeat (PROTOCOL.md, "Rates": >= 50 Hz)
-DEVICE_FAULT_HOLD = 0.25  # [s] a FAULT frame keeps `fault` set this long (board repeats at 10 Hz)
 
 
 class FsrBoardError(ConnectionError):
@@ -130,9 +129,13 @@ class SerialFsrBoard(LeafSystem):
         self.version: Version | None = None
         self.disconnect_reason = ""
 
-        self._serial = self._open(baudrate)
+        self._serial = open_port(self.port_name, baudrate, "FSR board", FsrBoardError)
         try:
-            leftover = self._handshake(float(hello_interval), int(hello_attempts))
+            self.version, leftover = handshake(
+                self._serial, self._encoder, self._decoder, DeviceKind.FSR_BOARD, "FSR board",
+                FsrBoardError, float(hello_interval), int(hello_attempts),
+            )  # fmt: skip
+            self._last_good = time.monotonic()
         except BaseException:
             self._serial.close()
             self._serial = None
@@ -155,68 +158,6 @@ class SerialFsrBoard(LeafSystem):
         self.DeclareStateOutputPort("fault", self._fault_index)
 
     # ------------------------------------------------------------------ connection
-
-    def _open(self, baudrate: int) -> serial.Serial:
-        try:
-            return serial.Serial(self.port_name, baudrate, timeout=0.01, write_timeout=0.1)
-        except serial.SerialException as e:
-            code = getattr(e, "errno", None)
-            if code == errno.ENOENT:
-                why = (
-                    "no such device (is the board plugged in? check `ls /dev/ttyACM* /dev/ttyUSB*`)"
-                )
-            elif code in (errno.EACCES, errno.EPERM):
-                why = "permission denied (add the user to the 'dialout' group)"
-            elif code == errno.EBUSY:
-                why = "the port is busy (another program has it open)"
-            else:
-                why = str(e)
-            raise FsrBoardError(f"FSR board on {self.port_name}: {why}") from None
-        except ValueError as e:
-            raise FsrBoardError(f"FSR board on {self.port_name}: {e}") from None
-
-    def _handshake(self, interval: float, attempts: int) -> list[Frame]:
-        """HELLO until VERSION (PROTOCOL.md steps 1-4); returns the frames that followed it."""
-        ser = self._serial
-        ser.reset_input_buffer()
-        hello = Hello(PROTOCOL_VERSION, DeviceKind.FSR_BOARD)
-        for attempt in range(attempts):
-            ser.write((b"\x00" if attempt == 0 else b"") + self._encoder.encode(hello))
-            deadline = time.monotonic() + interval
-            while time.monotonic() < deadline:
-                frames = self._decoder.feed(ser.read(max(1, ser.in_waiting)))
-                for i, frame in enumerate(frames):
-                    msg = frame.message
-                    if msg.TYPE == MsgType.FAULT and msg.code == FaultCode.VERSION_MISMATCH:
-                        raise FsrBoardError(
-                            f"FSR board on {self.port_name}: the device reports a protocol version "
-                            f"mismatch (host speaks {PROTOCOL_VERSION}, device {msg.detail})"
-                        )
-                    if msg.TYPE != MsgType.VERSION:
-                        continue  # a stream from before the HELLO
-                    self._check_version(msg)
-                    self.version = msg
-                    self._decoder.errors = ErrorCounts()  # new session (trackers reset by VERSION)
-                    self._last_good = time.monotonic()
-                    return frames[i + 1 :]
-        raise FsrBoardError(
-            f"FSR board on {self.port_name}: device never answered ({attempts} HELLOs in "
-            f"{attempts * interval * 1e3:.0f} ms, no VERSION; last decoder error: "
-            f"{self._decoder.last_error or 'none'})"
-        )
-
-    def _check_version(self, msg: Version) -> None:
-        if msg.device_kind != DeviceKind.FSR_BOARD:
-            raise FsrBoardError(
-                f"FSR board on {self.port_name}: wrong device: expected kind "
-                f"{DeviceKind.FSR_BOARD.name} ({int(DeviceKind.FSR_BOARD)}), device answered "
-                f"{msg.device_kind.name} ({int(msg.device_kind)})"
-            )
-        if msg.protocol_version != PROTOCOL_VERSION:
-            raise FsrBoardError(
-                f"FSR board on {self.port_name}: protocol version mismatch: expected "
-                f"{PROTOCOL_VERSION}, device answered {msg.protocol_version}"
-            )
 
     # ------------------------------------------------------------------ reader thread
 

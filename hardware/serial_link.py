@@ -21,7 +21,11 @@ from safegrip.hardware.framing import (
     StreamDecoder,
     Version,
 )
-from safegrip.hardware.fsr_board import HELLO_ATTEMPTS, HELLO_INTERVAL
+
+HELLO_INTERVAL = 0.1  # [s] HELLO repeat interval (PROTOCOL.md, "Handshake")
+HELLO_ATTEMPTS = 5  # at most 5 HELLOs: 500 ms in all
+HEARTBEAT_PERIOD = 0.02  # [s] host heartbeat (PROTOCOL.md, "Rates": >= 50 Hz)
+DEVICE_FAULT_HOLD = 0.25  # [s] a FAULT frame keeps `fault` set this long (board repeats at 10 Hz)
 
 
 def open_port(
