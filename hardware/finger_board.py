@@ -59,11 +59,12 @@ from safegrip.hardware.framing import (
     StreamDecoder,
     Version,
 )
-from safegrip.hardware.serial_link import (  # noqa: F401 (re-exported)
+from safegrip.hardware.serial_link import (
     DEVICE_FAULT_HOLD,
     HEARTBEAT_PERIOD,
     HELLO_ATTEMPTS,
     HELLO_INTERVAL,
+    ClosedOnExit,  # noqa: F401 (re-exported)
     handshake,
     open_port,
 )
@@ -105,7 +106,7 @@ class FingerReading:
     command_error: str  # why the last command could not be sent ("" if it was)
 
 
-class SerialFingerBoard(LeafSystem):
+class SerialFingerBoard(ClosedOnExit, LeafSystem):
     """The capstan finger board over a UART / USB serial; see the module docstring for ports.
     Context manager; ``close()`` is idempotent."""
 
@@ -366,15 +367,3 @@ class SerialFingerBoard(LeafSystem):
             self._serial.close()
             self._serial = None
         self._connected = False
-
-    def __enter__(self) -> SerialFingerBoard:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    def __del__(self) -> None:
-        try:
-            self.close()
-        except Exception:
-            pass

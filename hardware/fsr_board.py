@@ -49,11 +49,12 @@ from safegrip.hardware.framing import (
     StreamDecoder,
     Version,
 )
-from safegrip.hardware.serial_link import (  # noqa: F401 (re-exported)
+from safegrip.hardware.serial_link import (
     DEVICE_FAULT_HOLD,
     HEARTBEAT_PERIOD,
     HELLO_ATTEMPTS,
     HELLO_INTERVAL,
+    ClosedOnExit,  # noqa: F401 (re-exported)
     handshake,
     open_port,
 )
@@ -85,7 +86,7 @@ class FsrReading:
     device_fault: int | None  # code of the last FAULT frame, if any
 
 
-class SerialFsrBoard(LeafSystem):
+class SerialFsrBoard(ClosedOnExit, LeafSystem):
     """The FSR board over USB serial; ports ``fsr_voltage`` (2) [V], ``stale``, ``errors``,
     ``fault`` (1 each). See the module docstring. Context manager; ``close()`` is idempotent."""
 
@@ -248,15 +249,3 @@ class SerialFsrBoard(LeafSystem):
             self._serial.close()
             self._serial = None
         self._connected = False
-
-    def __enter__(self) -> SerialFsrBoard:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    def __del__(self) -> None:
-        try:
-            self.close()
-        except Exception:
-            pass

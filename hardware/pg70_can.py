@@ -39,6 +39,7 @@ import can
 import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
+from safegrip.hardware.serial_link import ClosedOnExit
 from safegrip.hardware.smp import (
     CanFrame,
     CanMessage,
@@ -85,7 +86,7 @@ class Pg70Reading:
     watchdog_trips: int
 
 
-class CanPg70(LeafSystem):
+class CanPg70(ClosedOnExit, LeafSystem):
     """The PG 70 over CAN; see the module docstring. Context manager; ``close()`` idempotent."""
 
     def __init__(
@@ -310,15 +311,3 @@ class CanPg70(LeafSystem):
     @property
     def running(self) -> bool:
         return self._thread is not None and self._thread.is_alive()
-
-    def __enter__(self) -> CanPg70:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    def __del__(self) -> None:
-        try:
-            self.close()
-        except Exception:
-            pass

@@ -95,3 +95,23 @@ def handshake(
         f"{where}: device never answered ({attempts} HELLOs in {attempts * interval * 1e3:.0f} ms,"
         f" no VERSION; last decoder error: {decoder.last_error or 'none'})"
     )
+
+
+class ClosedOnExit:
+    """Context manager and finaliser for objects that own a thread and a port: ``with`` and
+    garbage collection both call the subclass's idempotent ``close()``."""
+
+    def close(self) -> None:  # pragma: no cover - every subclass defines it
+        raise NotImplementedError
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:
+            pass
