@@ -144,7 +144,8 @@ def test_stopped_state_stream_trips_the_host_watchdog(
     emu: FingerBoardEmulator, board: SerialFingerBoard
 ) -> None:
     board.send_command()
-    assert not board.reading().fault
+    # Healthy first (on a loaded machine a starved emulator thread can be late for a moment).
+    assert wait_for(lambda: not board.reading().fault, timeout=1.0)
     emu.stop_sending()
     assert wait_for(lambda: board.reading().fault, timeout=1.0)
     assert board.reading().stale > board.watchdog_limit
